@@ -1,0 +1,528 @@
+//! The zero-copy messages exchanged over shared memory.
+//!
+//! Every type is `#[repr(C)]`, contains only plain numbers and fixed arrays (no pointers, no
+//! enums whose invalid bit patterns would be undefined behaviour when read from shared memory)
+//! and carries a versioned `#[type_name]`. iceoryx2 compares the type name, size and alignment
+//! when a port opens a service, so a process built from another revision of these types fails
+//! at start with an incompatible-type error instead of misreading bytes.
+//!
+//! Units are SI (m, s, rad, N, N·m). Frames are right-handed with z up in the world.
+//! Enumerations travel as `u32` codes; the typed views (`Frame`, `ActionKind`, ...) convert
+//! with `TryFrom` and reject unknown codes.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Bumped whenever any message layout changes; part of every type name.
+pub const LAYOUT_VERSION: u32 = 1;
+
+/// Position and orientation of a frame.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("pushstack.Pose.v1")]
+pub struct Pose {
+    /// Origin in the parent frame, m.
+    pub position: [f64; 3],
+    /// Orientation as a unit quaternion `[x, y, z, w]`.
+    pub orientation: [f64; 4],
+}
+
+impl Default for Pose {
+    fn default() -> Self {
+        Self {
+            position: [0.0; 3],
+            orientation: [0.0, 0.0, 0.0, 1.0],
+        }
+    }
+}
+
+/// Linear and angular velocity.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pushstack.Twist.v1")]
+pub struct Twist {
+    /// m/s.
+    pub linear: [f64; 3],
+    /// rad/s.
+    pub angular: [f64; 3],
+}
+
+/// Force then torque: the wrench the environment applies to the end-effector.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pushstack.Wrench.v1")]
+pub struct Wrench {
+    /// N.
+    pub force: [f64; 3],
+    /// N·m, about the frame's origin.
+    pub torque: [f64; 3],
+}
+
+/// Frames a vector can be expressed in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Frame {
+    /// The fixed world frame: z up, origin on the table top.
+    World = 0,
+    /// The tool frame at the end-effector: x along the pushing face, y the push direction
+    /// (the face's outward normal), z up. It yaws with the end-effector.
+    Tool = 1,
+}
+
+impl TryFrom<u32> for Frame {
+    type Error = UnknownCode;
+    fn try_from(code: u32) -> Result<Self, Self::Error> {
+        match code {
+            0 => Ok(Frame::World),
+            1 => Ok(Frame::Tool),
+            _ => Err(UnknownCode {
+                what: "frame",
+                code,
+            }),
+        }
+    }
+}
+
+/// A `u32` code on the wire that names no known variant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} code {code}")]
+pub struct UnknownCode {
+    /// Which enumeration.
+    pub what: &'static str,
+    /// The code received.
+    pub code: u32,
+}
+
+/// Status bits of [`RobotState::status`].
+pub mod status {
+    /// The plant applied a hold (zero twist) this cycle instead of a command.
+    pub const HOLDING: u32 = 1 << 0;
+    /// The newest command was older than the allowed number of cycles (or missing).
+    pub const COMMAND_STALE: u32 = 1 << 1;
+    /// The newest command was rejected (non-finite value or unknown frame).
+    pub const COMMAND_REJECTED: u32 = 1 << 2;
+    /// The newest command exceeded the velocity limits and was clamped.
+    pub const COMMAND_CLAMPED: u32 = 1 << 3;
+    /// The plant is a simulation (ground truth is published).
+    pub const SIMULATED: u32 = 1 << 4;
+    /// The plant is shutting down; this is its last state.
+    pub const SHUTTING_DOWN: u32 = 1 << 5;
+}
+
+/// What the plant measured at the start of cycle `seq`. Published once per cycle.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pushstack.RobotState.v1")]
+pub struct RobotState {
+    /// Cycle number, starting at 0, +1 per cycle.
+    pub seq: u64,
+    /// Plant time of this measurement, ns since the plant started.
+    pub stamp_ns: u64,
+    /// Tool centre point (the robot flange plus tool offset) in the world frame.
+    pub tcp_pose: Pose,
+    /// Velocity of the TCP in the world frame.
+    pub tcp_twist: Twist,
+    /// Measured wrench, expressed in `wrench_frame` (normally [`Frame::Tool`]).
+    pub wrench: Wrench,
+    /// A [`Frame`] code.
+    pub wrench_frame: u32,
+    /// [`status`] bits.
+    pub status: u32,
+    /// The `seq` of the command applied during the previous cycle (`u64::MAX` if none).
+    pub applied_command_seq: u64,
+    /// Cycles in which no fresh command was available so the plant held still.
+    pub commands_missed: u64,
+    /// Commands that were clamped to the velocity limits.
+    pub commands_clamped: u64,
+    /// Commands rejected for non-finite values or unknown codes.
+    pub commands_rejected: u64,
+}
+
+/// Flags of [`TwistCommand::flags`].
+pub mod command_flags {
+    /// The controller asks the plant to hold still (the twist is zero).
+    pub const HOLD: u32 = 1 << 0;
+}
+
+/// The controller's answer to one [`RobotState`].
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pushstack.TwistCommand.v1")]
+pub struct TwistCommand {
+    /// Command number, +1 per command.
+    pub seq: u64,
+    /// `seq` of the state this command was computed from.
+    pub answers_state: u64,
+    /// `seq` of the [`ActionCommand`] being executed (0 before the first).
+    pub action_seq: u64,
+    /// Desired TCP velocity, expressed in `frame`.
+    pub twist: Twist,
+    /// A [`Frame`] code.
+    pub frame: u32,
+    /// [`command_flags`] bits.
+    pub flags: u32,
+}
+
+/// The atomic actions of the state machine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ActionKind {
+    /// Hold still; the controller idles.
+    Idle = 0,
+    /// Move down until the support surface is felt.
+    Reach = 1,
+    /// Slide along the support toward the object until it is felt.
+    Translate = 2,
+    /// Push the object by an admittance law, aligning by torque, for a distance.
+    Push = 3,
+    /// Lift off until all contact is released and the height is gained.
+    Disconnect = 4,
+}
+
+impl ActionKind {
+    /// Lower-case name as used in task files and logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            ActionKind::Idle => "idle",
+            ActionKind::Reach => "reach",
+            ActionKind::Translate => "translate",
+            ActionKind::Push => "push",
+            ActionKind::Disconnect => "disconnect",
+        }
+    }
+}
+
+impl TryFrom<u32> for ActionKind {
+    type Error = UnknownCode;
+    fn try_from(code: u32) -> Result<Self, Self::Error> {
+        Ok(match code {
+            0 => ActionKind::Idle,
+            1 => ActionKind::Reach,
+            2 => ActionKind::Translate,
+            3 => ActionKind::Push,
+            4 => ActionKind::Disconnect,
+            _ => {
+                return Err(UnknownCode {
+                    what: "action",
+                    code,
+                })
+            }
+        })
+    }
+}
+
+/// Flags of [`ActionCommand::flags`].
+pub mod action_flags {
+    /// Apply the torque-based alignment law `v_along = -k tau_z` during a push.
+    pub const ALIGN: u32 = 1 << 0;
+}
+
+/// Parameters of one action. Each kind reads the fields it needs (see the task schema).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pushstack.ActionParams.v1")]
+pub struct ActionParams {
+    /// Nominal speed of the action's main motion, m/s.
+    pub speed: f64,
+    /// Force that ends the action (contact felt, or contact released below it), N.
+    pub end_force: f64,
+    /// Distance that ends the action (push distance, lift height), m.
+    pub distance: f64,
+    /// Admittance reference along the push axis: the force the pusher aims to exert, N.
+    pub push_force: f64,
+    /// Admittance damping along the push axis, N·s/m.
+    pub push_damping: f64,
+    /// Admittance reference along z while on the support: upward support force kept, N.
+    pub support_force: f64,
+    /// Admittance damping along z, N·s/m.
+    pub support_damping: f64,
+    /// Alignment gain k in `v_along = -k tau_z`, (m/s)/(N·m).
+    pub align_gain: f64,
+    /// Limit on the along-face alignment speed, m/s.
+    pub align_speed_limit: f64,
+    /// Force below which object contact counts as lost during a push, N.
+    pub lost_force: f64,
+    /// How long object contact may stay below `lost_force` before the push fails, s.
+    pub lost_time: f64,
+    /// Push-speed regulation: the contact lever arm `|tau_z / F_y|` at which the push stops,
+    /// m (0: no regulation).
+    pub regulation_lever: f64,
+    /// Alignment deadband as a lever arm: `|tau_z| <= align_deadband * |F_y|` commands no
+    /// alignment, m.
+    pub align_deadband: f64,
+    /// Plant time after which the action fails, s.
+    pub timeout: f64,
+}
+
+/// The supervisor's order to start one action.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pushstack.ActionCommand.v1")]
+pub struct ActionCommand {
+    /// Action number, +1 per action, starting at 1.
+    pub seq: u64,
+    /// An [`ActionKind`] code.
+    pub kind: u32,
+    /// [`action_flags`] bits.
+    pub flags: u32,
+    /// The parameters.
+    pub params: ActionParams,
+}
+
+/// How an action ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum ActionOutcome {
+    /// The controller has started the action.
+    Started = 0,
+    /// The sub-goal was reached.
+    Done = 1,
+    /// The action failed (see the reason code).
+    Failed = 2,
+}
+
+impl TryFrom<u32> for ActionOutcome {
+    type Error = UnknownCode;
+    fn try_from(code: u32) -> Result<Self, Self::Error> {
+        Ok(match code {
+            0 => ActionOutcome::Started,
+            1 => ActionOutcome::Done,
+            2 => ActionOutcome::Failed,
+            _ => {
+                return Err(UnknownCode {
+                    what: "outcome",
+                    code,
+                })
+            }
+        })
+    }
+}
+
+/// Why an action ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum EndReason {
+    /// Not ended.
+    None = 0,
+    /// The support surface was felt (force along z over the threshold).
+    SupportContact = 1,
+    /// The object was felt (force against the push direction over the threshold).
+    ObjectContact = 2,
+    /// The push distance was covered.
+    DistanceReached = 3,
+    /// All contact released and the height gained.
+    ContactReleased = 4,
+    /// Object contact was lost during a push.
+    ContactLost = 5,
+    /// The action's timeout passed.
+    Timeout = 6,
+    /// The state input went stale or carried invalid values.
+    BadInput = 7,
+}
+
+impl EndReason {
+    /// Human-readable description.
+    pub fn describe(self) -> &'static str {
+        match self {
+            EndReason::None => "not ended",
+            EndReason::SupportContact => "support contact",
+            EndReason::ObjectContact => "object contact",
+            EndReason::DistanceReached => "push distance reached",
+            EndReason::ContactReleased => "contact released",
+            EndReason::ContactLost => "object contact lost",
+            EndReason::Timeout => "timeout",
+            EndReason::BadInput => "invalid or stale state input",
+        }
+    }
+}
+
+impl TryFrom<u32> for EndReason {
+    type Error = UnknownCode;
+    fn try_from(code: u32) -> Result<Self, Self::Error> {
+        Ok(match code {
+            0 => EndReason::None,
+            1 => EndReason::SupportContact,
+            2 => EndReason::ObjectContact,
+            3 => EndReason::DistanceReached,
+            4 => EndReason::ContactReleased,
+            5 => EndReason::ContactLost,
+            6 => EndReason::Timeout,
+            7 => EndReason::BadInput,
+            _ => {
+                return Err(UnknownCode {
+                    what: "end reason",
+                    code,
+                })
+            }
+        })
+    }
+}
+
+/// The controller's report on an action: sent when it starts and when it ends.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pushstack.ActionStatus.v1")]
+pub struct ActionStatus {
+    /// `seq` of the action reported on.
+    pub action_seq: u64,
+    /// `seq` of the state at which this happened.
+    pub state_seq: u64,
+    /// An [`ActionOutcome`] code.
+    pub outcome: u32,
+    /// An [`EndReason`] code.
+    pub reason: u32,
+    /// Largest |F| seen during the action, N.
+    pub max_force: f64,
+    /// Largest |tau_z| seen during the action, N·m.
+    pub max_torque_z: f64,
+    /// Distance the TCP travelled in the plane during the action, m.
+    pub travelled: f64,
+}
+
+/// Most objects a scene may hold (ground truth carries a fixed array).
+pub const MAX_OBJECTS: usize = 16;
+
+/// Ground-truth object poses, published by a simulated plant only.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pushstack.ObjectPoses.v1")]
+pub struct ObjectPoses {
+    /// The `seq` of the robot state of the same cycle.
+    pub seq: u64,
+    /// Plant time, ns.
+    pub stamp_ns: u64,
+    /// How many entries of `poses` are valid, in scene order.
+    pub count: u32,
+    /// Keeps the layout explicit.
+    pub reserved: u32,
+    /// World-frame poses of the objects.
+    pub poses: [Pose; MAX_OBJECTS],
+}
+
+/// Every topic name of one stack instance. Each stack picks a fresh instance name at launch so
+/// that two stacks on one machine never see each other.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Topics {
+    /// The instance prefix, e.g. `pushstack/1234-5`.
+    pub prefix: String,
+}
+
+impl Topics {
+    /// Topics under `pushstack/<instance>`.
+    pub fn new(instance: &str) -> Self {
+        Self {
+            prefix: format!("pushstack/{instance}"),
+        }
+    }
+    fn name(&self, leaf: &str) -> String {
+        format!("{}/{leaf}", self.prefix)
+    }
+    /// [`RobotState`], plant → all.
+    pub fn robot_state(&self) -> String {
+        self.name("robot_state")
+    }
+    /// [`TwistCommand`], controller → plant.
+    pub fn twist_command(&self) -> String {
+        self.name("twist_command")
+    }
+    /// [`ActionCommand`], supervisor → controller.
+    pub fn action_command(&self) -> String {
+        self.name("action_command")
+    }
+    /// [`ActionStatus`], controller → supervisor.
+    pub fn action_status(&self) -> String {
+        self.name("action_status")
+    }
+    /// [`ObjectPoses`], simulated plant → supervisor.
+    pub fn object_poses(&self) -> String {
+        self.name("object_poses")
+    }
+    /// The event service that wakes the subscribers of `topic`.
+    pub fn event_of(topic: &str) -> String {
+        format!("{topic}/event")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{align_of, offset_of, size_of};
+
+    // The layouts are part of the inter-process contract: a change must be deliberate and
+    // bump LAYOUT_VERSION together with the type names.
+    #[test]
+    fn layouts_are_as_documented() {
+        assert_eq!(size_of::<Pose>(), 56);
+        assert_eq!(size_of::<Twist>(), 48);
+        assert_eq!(size_of::<Wrench>(), 48);
+        assert_eq!(size_of::<RobotState>(), 16 + 56 + 48 + 48 + 8 + 32);
+        assert_eq!(offset_of!(RobotState, tcp_pose), 16);
+        assert_eq!(offset_of!(RobotState, wrench), 120);
+        assert_eq!(offset_of!(RobotState, wrench_frame), 168);
+        assert_eq!(size_of::<TwistCommand>(), 24 + 48 + 8);
+        assert_eq!(size_of::<ActionParams>(), 14 * 8);
+        assert_eq!(size_of::<ActionCommand>(), 16 + 112);
+        assert_eq!(size_of::<ActionStatus>(), 24 + 24);
+        assert_eq!(size_of::<ObjectPoses>(), 24 + 56 * MAX_OBJECTS);
+        for align in [
+            align_of::<RobotState>(),
+            align_of::<TwistCommand>(),
+            align_of::<ActionCommand>(),
+            align_of::<ActionStatus>(),
+            align_of::<ObjectPoses>(),
+        ] {
+            assert_eq!(align, 8);
+        }
+    }
+
+    #[test]
+    fn type_names_carry_the_layout_version() {
+        // SAFETY: type_name only returns a static string.
+        let names = unsafe {
+            [
+                RobotState::type_name(),
+                TwistCommand::type_name(),
+                ActionCommand::type_name(),
+                ActionStatus::type_name(),
+                ObjectPoses::type_name(),
+            ]
+        };
+        for name in names {
+            assert!(name.starts_with("pushstack."), "{name}");
+            assert!(name.ends_with(&format!(".v{LAYOUT_VERSION}")), "{name}");
+        }
+    }
+
+    #[test]
+    fn codes_round_trip_and_unknown_codes_are_rejected() {
+        for kind in [
+            ActionKind::Idle,
+            ActionKind::Reach,
+            ActionKind::Translate,
+            ActionKind::Push,
+            ActionKind::Disconnect,
+        ] {
+            assert_eq!(ActionKind::try_from(kind as u32), Ok(kind));
+        }
+        assert!(ActionKind::try_from(99).is_err());
+        assert_eq!(Frame::try_from(1), Ok(Frame::Tool));
+        let err = Frame::try_from(7).unwrap_err();
+        assert_eq!(err.to_string(), "unknown frame code 7");
+        for code in 0..8 {
+            assert_eq!(EndReason::try_from(code).map(|r| r as u32), Ok(code));
+        }
+        assert!(EndReason::try_from(8).is_err());
+        assert!(ActionOutcome::try_from(3).is_err());
+    }
+
+    #[test]
+    fn topics_live_under_the_instance_prefix() {
+        let a = Topics::new("a");
+        let b = Topics::new("b");
+        assert_eq!(a.robot_state(), "pushstack/a/robot_state");
+        assert_ne!(a.twist_command(), b.twist_command());
+        assert_eq!(
+            Topics::event_of(&a.robot_state()),
+            "pushstack/a/robot_state/event"
+        );
+    }
+}

@@ -1,0 +1,1128 @@
+//! Task and scene files (TOML).
+//!
+//! A *scene* describes the world: table, end-effector, compliant sensor, objects, physics.
+//! A *task* names a scene (inline or as a file), a goal, the velocity limits and the action
+//! sequence. Loading is strict: unknown fields, wrong types, missing fields and out-of-range
+//! values are errors that name the file, the line and the field.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+/// A file that could not be used, with the place and the reason.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadError {
+    /// The file that holds the mistake.
+    pub file: PathBuf,
+    /// 1-based line, where it could be found.
+    pub line: Option<usize>,
+    /// Dotted path of the field, e.g. `objects[0].mass`.
+    pub field: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl fmt::Display for LoadError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some(line) = self.line {
+            write!(f, ":{line}")?;
+        }
+        if !self.field.is_empty() {
+            write!(f, ": field `{}`", self.field)?;
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+impl std::error::Error for LoadError {}
+
+// ---------------------------------------------------------------------------------------------
+// Scene
+// ---------------------------------------------------------------------------------------------
+
+/// The simulated world.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Solver settings and the plant's cycle.
+    #[serde(default)]
+    pub physics: Physics,
+    /// The support surface; its top face is the plane z = 0.
+    pub table: Table,
+    /// The tool mounted on the sensor.
+    pub end_effector: EndEffector,
+    /// The compliant wrist that doubles as the force/torque sensor.
+    #[serde(default)]
+    pub sensor: Sensor,
+    /// The objects on the table.
+    #[serde(default)]
+    pub objects: Vec<Object>,
+}
+
+/// Physics and cycle settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Physics {
+    /// Plant cycle and physics step, s.
+    pub dt: f64,
+    /// Solver iterations per step.
+    pub solver_iterations: u32,
+    /// Gravity along world z, m/s².
+    pub gravity: f64,
+}
+
+impl Default for Physics {
+    fn default() -> Self {
+        Self {
+            dt: 0.001,
+            solver_iterations: 4,
+            gravity: -9.81,
+        }
+    }
+}
+
+/// The support surface.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Table {
+    /// Full extents x, y, z, m. The top face lies at z = 0, centred on the origin.
+    pub size: [f64; 3],
+    /// Coulomb friction coefficient.
+    pub friction: f64,
+}
+
+/// A primitive shape, placed relative to its owner's frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, tag = "shape", rename_all = "lowercase")]
+pub enum Shape {
+    /// A box of full extents `size`.
+    Box {
+        /// Full extents x, y, z, m.
+        size: [f64; 3],
+        /// Centre relative to the owner's frame, m.
+        #[serde(default)]
+        offset: [f64; 3],
+    },
+    /// A sphere.
+    Sphere {
+        /// m.
+        radius: f64,
+        /// Centre relative to the owner's frame, m.
+        #[serde(default)]
+        offset: [f64; 3],
+    },
+    /// An upright cylinder (axis along z).
+    Cylinder {
+        /// m.
+        radius: f64,
+        /// Full height, m.
+        height: f64,
+        /// Centre relative to the owner's frame, m.
+        #[serde(default)]
+        offset: [f64; 3],
+    },
+}
+
+/// The tool: a rigid body made of shapes, carried by the sensor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EndEffector {
+    /// Label for logs and tables, e.g. `line`.
+    pub name: String,
+    /// kg.
+    pub mass: f64,
+    /// Coulomb friction coefficient of its surfaces.
+    pub friction: f64,
+    /// Initial TCP position in the world, m.
+    pub start_position: [f64; 3],
+    /// Initial yaw of the tool frame about world z, degrees. At 0 the push direction
+    /// (tool y) is world +y.
+    #[serde(default)]
+    pub start_yaw_deg: f64,
+    /// Shapes relative to the TCP frame (tool x along the face, y push direction, z up).
+    pub shapes: Vec<Shape>,
+}
+
+/// The compliant joint between the robot flange and the tool. Its deflection is what the
+/// simulated force/torque sensor measures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sensor {
+    /// N/m along tool x, y, z.
+    pub linear_stiffness: [f64; 3],
+    /// N·m/rad about tool x, y, z.
+    pub angular_stiffness: [f64; 3],
+    /// N·s/m along tool x, y, z.
+    pub linear_damping: [f64; 3],
+    /// N·m·s/rad about tool x, y, z.
+    pub angular_damping: [f64; 3],
+    /// Height of the sensor origin above the TCP, m.
+    pub height_above_tcp: f64,
+}
+
+impl Default for Sensor {
+    fn default() -> Self {
+        Self {
+            linear_stiffness: [2.0e4, 2.0e4, 2.0e3],
+            angular_stiffness: [50.0, 50.0, 50.0],
+            linear_damping: [200.0, 200.0, 60.0],
+            angular_damping: [0.5, 0.5, 0.5],
+            height_above_tcp: 0.05,
+        }
+    }
+}
+
+/// A rigid object on the table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Object {
+    /// Unique label, used by the goal.
+    pub name: String,
+    /// kg.
+    pub mass: f64,
+    /// Coulomb friction coefficient.
+    pub friction: f64,
+    /// Initial position of the object's frame in the world (its shapes rest on the table
+    /// when their lowest point is at z = 0), m.
+    pub position: [f64; 3],
+    /// Initial yaw, degrees.
+    #[serde(default)]
+    pub yaw_deg: f64,
+    /// Shapes relative to the object's frame.
+    pub shapes: Vec<Shape>,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Task
+// ---------------------------------------------------------------------------------------------
+
+/// A push task: scene, goal, limits and the action sequence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Task {
+    /// Label for logs.
+    pub name: String,
+    /// A scene file, relative to the task file. Exactly one of `scene_file` and `scene`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene_file: Option<String>,
+    /// An inline scene.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scene: Option<Scene>,
+    /// Where the object should end up.
+    pub goal: Goal,
+    /// Velocity limits enforced by controller and plant.
+    #[serde(default)]
+    pub limits: Limits,
+    /// Plant time after which the whole task fails, s.
+    #[serde(default = "default_task_timeout")]
+    pub timeout: f64,
+    /// The action sequence, executed in order.
+    pub actions: Vec<Action>,
+}
+
+fn default_task_timeout() -> f64 {
+    120.0
+}
+
+/// The goal of a task, judged on the ground truth at the end.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Goal {
+    /// Name of the object in the scene.
+    pub object: String,
+    /// Target position of the object in the plane, m.
+    pub position: [f64; 2],
+    /// Allowed distance from the target, m.
+    #[serde(default = "default_position_tolerance")]
+    pub position_tolerance: f64,
+    /// Allowed |yaw change|, degrees.
+    #[serde(default = "default_yaw_tolerance")]
+    pub yaw_tolerance_deg: f64,
+}
+
+fn default_position_tolerance() -> f64 {
+    0.02
+}
+fn default_yaw_tolerance() -> f64 {
+    5.0
+}
+
+/// Velocity limits.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Limits {
+    /// Largest commanded |v| per axis, m/s.
+    pub max_linear_speed: f64,
+    /// Largest commanded |omega| per axis, rad/s.
+    pub max_angular_speed: f64,
+    /// Plant cycles a command stays valid; older means hold still.
+    pub stale_command_cycles: u32,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            max_linear_speed: 0.1,
+            max_angular_speed: 0.5,
+            stale_command_cycles: 3,
+        }
+    }
+}
+
+/// Hard ceilings no task may exceed: a tool pushing objects on a table has no business moving
+/// faster.
+pub const CEILING_LINEAR_SPEED: f64 = 0.5;
+/// See [`CEILING_LINEAR_SPEED`].
+pub const CEILING_ANGULAR_SPEED: f64 = 2.0;
+
+/// One atomic action. The `kind` field selects the variant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "lowercase")]
+pub enum Action {
+    /// Move down until the support is felt.
+    Reach {
+        /// Descent speed, m/s.
+        #[serde(default = "d_reach_speed")]
+        speed: f64,
+        /// Upward force that counts as support contact, N.
+        #[serde(default = "d_contact_force")]
+        contact_force: f64,
+        /// s.
+        #[serde(default = "d_action_timeout")]
+        timeout: f64,
+    },
+    /// Slide along the support in the push direction until the object is felt.
+    Translate {
+        /// m/s.
+        #[serde(default = "d_translate_speed")]
+        speed: f64,
+        /// Force against the push direction that counts as object contact, N.
+        #[serde(default = "d_object_force")]
+        contact_force: f64,
+        /// Support force kept by the z admittance, N.
+        #[serde(default = "d_support_force")]
+        support_force: f64,
+        /// N·s/m.
+        #[serde(default = "d_support_damping")]
+        support_damping: f64,
+        /// s.
+        #[serde(default = "d_action_timeout")]
+        timeout: f64,
+    },
+    /// Push by admittance along the push direction, aligning by torque, for a distance.
+    Push {
+        /// Distance to cover along the push direction, m.
+        distance: f64,
+        /// Admittance reference force along the push direction, N.
+        #[serde(default = "d_push_force")]
+        push_force: f64,
+        /// N·s/m.
+        #[serde(default = "d_push_damping")]
+        push_damping: f64,
+        /// Largest push speed, m/s.
+        #[serde(default = "d_push_speed")]
+        max_speed: f64,
+        /// Apply the alignment law.
+        #[serde(default = "d_true")]
+        align: bool,
+        /// (m/s)/(N·m).
+        #[serde(default = "d_align_gain")]
+        align_gain: f64,
+        /// Alignment deadband as a lever arm: no alignment while `|tau_z / F_y|` is below it,
+        /// m.
+        #[serde(default = "d_align_deadband")]
+        align_deadband: f64,
+        /// Push-speed regulation while aligning: the contact lever arm `|tau_z / F_y|` at which
+        /// the push stops, m (0 disables it).
+        #[serde(default = "d_regulation_lever")]
+        regulation_lever: f64,
+        /// m/s.
+        #[serde(default = "d_align_speed_limit")]
+        align_speed_limit: f64,
+        /// N.
+        #[serde(default = "d_support_force")]
+        support_force: f64,
+        /// N·s/m.
+        #[serde(default = "d_support_damping")]
+        support_damping: f64,
+        /// Object contact below this force counts as lost, N.
+        #[serde(default = "d_lost_force")]
+        lost_force: f64,
+        /// How long contact may stay lost before the push fails, s.
+        #[serde(default = "d_lost_time")]
+        lost_time: f64,
+        /// s.
+        #[serde(default = "d_push_timeout")]
+        timeout: f64,
+    },
+    /// Lift until every contact is released and the height is gained.
+    Disconnect {
+        /// m/s.
+        #[serde(default = "d_reach_speed")]
+        speed: f64,
+        /// Height to gain, m.
+        #[serde(default = "d_lift")]
+        height: f64,
+        /// |F| below which contact counts as released, N.
+        #[serde(default = "d_release_force")]
+        release_force: f64,
+        /// s.
+        #[serde(default = "d_action_timeout")]
+        timeout: f64,
+    },
+}
+
+fn d_reach_speed() -> f64 {
+    0.02
+}
+fn d_contact_force() -> f64 {
+    2.0
+}
+fn d_object_force() -> f64 {
+    3.0
+}
+fn d_translate_speed() -> f64 {
+    0.03
+}
+fn d_support_force() -> f64 {
+    2.0
+}
+fn d_support_damping() -> f64 {
+    400.0
+}
+fn d_push_force() -> f64 {
+    15.0
+}
+fn d_push_damping() -> f64 {
+    200.0
+}
+fn d_push_speed() -> f64 {
+    0.04
+}
+fn d_true() -> bool {
+    true
+}
+fn d_align_gain() -> f64 {
+    1.0
+}
+fn d_regulation_lever() -> f64 {
+    0.02
+}
+fn d_align_deadband() -> f64 {
+    0.01
+}
+fn d_align_speed_limit() -> f64 {
+    0.05
+}
+fn d_lost_force() -> f64 {
+    1.0
+}
+fn d_lost_time() -> f64 {
+    0.5
+}
+fn d_lift() -> f64 {
+    0.05
+}
+fn d_release_force() -> f64 {
+    0.5
+}
+fn d_action_timeout() -> f64 {
+    20.0
+}
+fn d_push_timeout() -> f64 {
+    60.0
+}
+
+impl Action {
+    /// The action's name as written in task files.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Action::Reach { .. } => "reach",
+            Action::Translate { .. } => "translate",
+            Action::Push { .. } => "push",
+            Action::Disconnect { .. } => "disconnect",
+        }
+    }
+}
+
+impl Action {
+    /// The action as the supervisor sends it to the controller.
+    pub fn to_command(&self, seq: u64) -> crate::messages::ActionCommand {
+        use crate::messages::{action_flags, ActionCommand, ActionKind, ActionParams};
+        let (kind, flags, params) = match *self {
+            Action::Reach {
+                speed,
+                contact_force,
+                timeout,
+            } => (
+                ActionKind::Reach,
+                0,
+                ActionParams {
+                    speed,
+                    end_force: contact_force,
+                    timeout,
+                    ..Default::default()
+                },
+            ),
+            Action::Translate {
+                speed,
+                contact_force,
+                support_force,
+                support_damping,
+                timeout,
+            } => (
+                ActionKind::Translate,
+                0,
+                ActionParams {
+                    speed,
+                    end_force: contact_force,
+                    support_force,
+                    support_damping,
+                    timeout,
+                    ..Default::default()
+                },
+            ),
+            Action::Push {
+                distance,
+                push_force,
+                push_damping,
+                max_speed,
+                align,
+                align_gain,
+                align_deadband,
+                regulation_lever,
+                align_speed_limit,
+                support_force,
+                support_damping,
+                lost_force,
+                lost_time,
+                timeout,
+            } => (
+                ActionKind::Push,
+                if align { action_flags::ALIGN } else { 0 },
+                ActionParams {
+                    speed: max_speed,
+                    distance,
+                    push_force,
+                    push_damping,
+                    support_force,
+                    support_damping,
+                    align_gain,
+                    align_speed_limit,
+                    regulation_lever,
+                    align_deadband,
+                    lost_force,
+                    lost_time,
+                    timeout,
+                    ..Default::default()
+                },
+            ),
+            Action::Disconnect {
+                speed,
+                height,
+                release_force,
+                timeout,
+            } => (
+                ActionKind::Disconnect,
+                0,
+                ActionParams {
+                    speed,
+                    distance: height,
+                    end_force: release_force,
+                    timeout,
+                    ..Default::default()
+                },
+            ),
+        };
+        ActionCommand {
+            seq,
+            kind: kind as u32,
+            flags,
+            params,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Loading and validation
+// ---------------------------------------------------------------------------------------------
+
+/// A task with its scene resolved, ready to run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResolvedTask {
+    /// The task (its `scene` is always `Some` and `scene_file` `None`).
+    pub task: Task,
+    /// Where the task came from (for messages).
+    pub source: PathBuf,
+}
+
+impl ResolvedTask {
+    /// The scene.
+    pub fn scene(&self) -> &Scene {
+        self.task
+            .scene
+            .as_ref()
+            .expect("a resolved task always holds its scene")
+    }
+}
+
+/// Load a task file and the scene file it names, and validate both.
+pub fn load_task_file(path: &Path) -> Result<ResolvedTask, LoadError> {
+    let text = read(path)?;
+    parse_task(&text, path, path.parent())
+}
+
+/// Parse and validate task text. `source` names it in errors; `base_dir` resolves
+/// `scene_file` (none: scene files are not allowed).
+pub fn parse_task(
+    text: &str,
+    source: &Path,
+    base_dir: Option<&Path>,
+) -> Result<ResolvedTask, LoadError> {
+    let mut task: Task = deserialize(text, source)?;
+    validate_task(&task).map_err(|issue| issue.locate(text, source))?;
+    match (&task.scene, task.scene_file.take()) {
+        (Some(_), None) => {}
+        (None, Some(file)) => {
+            let Some(dir) = base_dir else {
+                return Err(
+                    Issue::new("scene_file", "not allowed here; give the scene inline")
+                        .locate(text, source),
+                );
+            };
+            let scene_path = dir.join(&file);
+            task.scene = Some(load_scene_file(&scene_path)?);
+        }
+        (Some(_), Some(_)) => {
+            return Err(Issue::new(
+                "scene_file",
+                "give either `scene_file` or `[scene]`, not both",
+            )
+            .locate(text, source))
+        }
+        (None, None) => {
+            return Err(Issue::new(
+                "scene",
+                "missing: give `scene_file = \"...\"` or a `[scene]` table",
+            )
+            .locate(text, source))
+        }
+    }
+    let scene = task.scene.as_ref().expect("set above");
+    if let Err(issue) = validate_against_scene(&task, scene) {
+        return Err(issue.locate(text, source));
+    }
+    Ok(ResolvedTask {
+        task,
+        source: source.to_path_buf(),
+    })
+}
+
+/// Load and validate a scene file.
+pub fn load_scene_file(path: &Path) -> Result<Scene, LoadError> {
+    let text = read(path)?;
+    parse_scene(&text, path)
+}
+
+/// Parse and validate scene text.
+pub fn parse_scene(text: &str, source: &Path) -> Result<Scene, LoadError> {
+    let scene: Scene = deserialize(text, source)?;
+    validate_scene(&scene, "").map_err(|issue| issue.locate(text, source))?;
+    Ok(scene)
+}
+
+fn read(path: &Path) -> Result<String, LoadError> {
+    std::fs::read_to_string(path).map_err(|e| LoadError {
+        file: path.to_path_buf(),
+        line: None,
+        field: String::new(),
+        message: format!("cannot read: {e}"),
+    })
+}
+
+fn deserialize<T: serde::de::DeserializeOwned>(text: &str, source: &Path) -> Result<T, LoadError> {
+    toml::from_str(text).map_err(|e| {
+        let line = e.span().map(|span| line_of_offset(text, span.start));
+        LoadError {
+            file: source.to_path_buf(),
+            line,
+            field: field_of_span(text, e.span()),
+            message: e.message().trim().to_string(),
+        }
+    })
+}
+
+/// The key written at the start of the span's line, if any: the field that the error is about.
+fn field_of_span(text: &str, span: Option<std::ops::Range<usize>>) -> String {
+    let Some(span) = span else {
+        return String::new();
+    };
+    let start = text[..span.start.min(text.len())]
+        .rfind('\n')
+        .map_or(0, |i| i + 1);
+    let line = text[start..].lines().next().unwrap_or("");
+    match line.split_once('=') {
+        Some((key, _)) => key.trim().to_string(),
+        None => line.trim().trim_matches(['[', ']']).to_string(),
+    }
+}
+
+fn line_of_offset(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// A validation finding before it is placed in the file.
+#[derive(Debug)]
+struct Issue {
+    path: String,
+    message: String,
+}
+
+impl Issue {
+    fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+
+    fn locate(self, text: &str, source: &Path) -> LoadError {
+        LoadError {
+            file: source.to_path_buf(),
+            line: line_of_path(text, &self.path),
+            field: self.path,
+            message: self.message,
+        }
+    }
+}
+
+/// Find the line of a dotted field path like `scene.objects[1].mass` in TOML text, falling
+/// back to the nearest enclosing item that exists.
+fn line_of_path(text: &str, path: &str) -> Option<usize> {
+    let doc = toml_edit::Document::parse(text).ok()?;
+    let mut item = doc.as_item();
+    let mut best = None;
+    for segment in path.split('.') {
+        let (key, index) = match segment.split_once('[') {
+            Some((key, rest)) => (key, rest.trim_end_matches(']').parse::<usize>().ok()),
+            None => (segment, None),
+        };
+        let Some(next) = item.get(key) else { break };
+        item = next;
+        best = item.span().or(best);
+        if let Some(i) = index {
+            let Some(next) = item.get(i) else { break };
+            item = next;
+            best = item.span().or(best);
+        }
+    }
+    best.map(|span| line_of_offset(text, span.start))
+}
+
+fn check(ok: bool, path: impl Into<String>, message: impl Into<String>) -> Result<(), Issue> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Issue::new(path, message))
+    }
+}
+
+fn check_range(value: f64, lo: f64, hi: f64, path: String, unit: &str) -> Result<(), Issue> {
+    check(
+        value.is_finite() && value >= lo && value <= hi,
+        path,
+        format!("{value} is out of range: must lie in [{lo}, {hi}] {unit}"),
+    )
+}
+
+fn check_positive(value: f64, hi: f64, path: String, unit: &str) -> Result<(), Issue> {
+    check(
+        value.is_finite() && value > 0.0 && value <= hi,
+        path,
+        format!("{value} is out of range: must be > 0 and <= {hi} {unit}"),
+    )
+}
+
+fn check_shape(shape: &Shape, path: &str) -> Result<(), Issue> {
+    let (offset, dims): (&[f64; 3], Vec<(f64, &str)>) = match shape {
+        Shape::Box { size, offset } => (
+            offset,
+            vec![(size[0], "size"), (size[1], "size"), (size[2], "size")],
+        ),
+        Shape::Sphere { radius, offset } => (offset, vec![(*radius, "radius")]),
+        Shape::Cylinder {
+            radius,
+            height,
+            offset,
+        } => (offset, vec![(*radius, "radius"), (*height, "height")]),
+    };
+    for (value, name) in dims {
+        check_positive(value, 5.0, format!("{path}.{name}"), "m")?;
+    }
+    for v in offset {
+        check_range(*v, -5.0, 5.0, format!("{path}.offset"), "m")?;
+    }
+    Ok(())
+}
+
+fn validate_scene(scene: &Scene, prefix: &str) -> Result<(), Issue> {
+    let p = |s: &str| format!("{prefix}{s}");
+    let ph = &scene.physics;
+    check_range(ph.dt, 1e-4, 0.01, p("physics.dt"), "s")?;
+    check(
+        (1..=50).contains(&ph.solver_iterations),
+        p("physics.solver_iterations"),
+        format!(
+            "{} is out of range: must lie in [1, 50]",
+            ph.solver_iterations
+        ),
+    )?;
+    check_range(ph.gravity, -20.0, 0.0, p("physics.gravity"), "m/s²")?;
+    for v in scene.table.size {
+        check_positive(v, 10.0, p("table.size"), "m")?;
+    }
+    check_range(scene.table.friction, 0.0, 2.0, p("table.friction"), "")?;
+    let ee = &scene.end_effector;
+    check_positive(ee.mass, 20.0, p("end_effector.mass"), "kg")?;
+    check_range(ee.friction, 0.0, 2.0, p("end_effector.friction"), "")?;
+    for v in ee.start_position {
+        check_range(v, -5.0, 5.0, p("end_effector.start_position"), "m")?;
+    }
+    check_range(
+        ee.start_yaw_deg,
+        -360.0,
+        360.0,
+        p("end_effector.start_yaw_deg"),
+        "°",
+    )?;
+    check(
+        !ee.shapes.is_empty(),
+        p("end_effector.shapes"),
+        "needs at least one shape",
+    )?;
+    for (i, s) in ee.shapes.iter().enumerate() {
+        check_shape(s, &p(&format!("end_effector.shapes[{i}]")))?;
+    }
+    let se = &scene.sensor;
+    for (values, name, hi) in [
+        (se.linear_stiffness, "linear_stiffness", 1e7),
+        (se.angular_stiffness, "angular_stiffness", 1e5),
+        (se.linear_damping, "linear_damping", 1e5),
+        (se.angular_damping, "angular_damping", 1e3),
+    ] {
+        for v in values {
+            check_positive(v, hi, p(&format!("sensor.{name}")), "")?;
+        }
+    }
+    check_range(
+        se.height_above_tcp,
+        0.0,
+        1.0,
+        p("sensor.height_above_tcp"),
+        "m",
+    )?;
+    check(
+        scene.objects.len() <= crate::messages::MAX_OBJECTS,
+        p("objects"),
+        format!("at most {} objects", crate::messages::MAX_OBJECTS),
+    )?;
+    for (i, o) in scene.objects.iter().enumerate() {
+        let q = |s: &str| p(&format!("objects[{i}].{s}"));
+        check(!o.name.is_empty(), q("name"), "must not be empty")?;
+        check(
+            scene.objects[..i].iter().all(|other| other.name != o.name),
+            q("name"),
+            format!("`{}` is used by an earlier object", o.name),
+        )?;
+        check_positive(o.mass, 100.0, q("mass"), "kg")?;
+        check_range(o.friction, 0.0, 2.0, q("friction"), "")?;
+        for v in o.position {
+            check_range(v, -5.0, 5.0, q("position"), "m")?;
+        }
+        check_range(o.yaw_deg, -360.0, 360.0, q("yaw_deg"), "°")?;
+        check(
+            !o.shapes.is_empty(),
+            q("shapes"),
+            "needs at least one shape",
+        )?;
+        for (j, s) in o.shapes.iter().enumerate() {
+            check_shape(s, &q(&format!("shapes[{j}]")))?;
+        }
+    }
+    Ok(())
+}
+
+fn validate_task(task: &Task) -> Result<(), Issue> {
+    if let Some(scene) = &task.scene {
+        validate_scene(scene, "scene.")?;
+    }
+    let l = &task.limits;
+    check_positive(
+        l.max_linear_speed,
+        CEILING_LINEAR_SPEED,
+        "limits.max_linear_speed".into(),
+        "m/s",
+    )?;
+    check_positive(
+        l.max_angular_speed,
+        CEILING_ANGULAR_SPEED,
+        "limits.max_angular_speed".into(),
+        "rad/s",
+    )?;
+    check(
+        (1..=1000).contains(&l.stale_command_cycles),
+        "limits.stale_command_cycles",
+        format!(
+            "{} is out of range: must lie in [1, 1000]",
+            l.stale_command_cycles
+        ),
+    )?;
+    check_positive(task.timeout, 3600.0, "timeout".into(), "s")?;
+    let g = &task.goal;
+    for v in g.position {
+        check_range(v, -5.0, 5.0, "goal.position".into(), "m")?;
+    }
+    check_positive(
+        g.position_tolerance,
+        1.0,
+        "goal.position_tolerance".into(),
+        "m",
+    )?;
+    check_positive(
+        g.yaw_tolerance_deg,
+        180.0,
+        "goal.yaw_tolerance_deg".into(),
+        "°",
+    )?;
+    check(
+        !task.actions.is_empty(),
+        "actions",
+        "needs at least one action",
+    )?;
+    let vmax = l.max_linear_speed;
+    for (i, action) in task.actions.iter().enumerate() {
+        let q = |s: &str| format!("actions[{i}].{s}");
+        let speed_unit = "m/s (limits.max_linear_speed)";
+        match action {
+            Action::Reach {
+                speed,
+                contact_force,
+                timeout,
+            } => {
+                check_positive(*speed, vmax, q("speed"), speed_unit)?;
+                check_positive(*contact_force, 100.0, q("contact_force"), "N")?;
+                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
+            }
+            Action::Translate {
+                speed,
+                contact_force,
+                support_force,
+                support_damping,
+                timeout,
+            } => {
+                check_positive(*speed, vmax, q("speed"), speed_unit)?;
+                check_positive(*contact_force, 100.0, q("contact_force"), "N")?;
+                check_range(*support_force, 0.0, 50.0, q("support_force"), "N")?;
+                check_positive(*support_damping, 1e5, q("support_damping"), "N·s/m")?;
+                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
+            }
+            Action::Push {
+                distance,
+                push_force,
+                push_damping,
+                max_speed,
+                align: _,
+                align_gain,
+                align_deadband,
+                regulation_lever,
+                align_speed_limit,
+                support_force,
+                support_damping,
+                lost_force,
+                lost_time,
+                timeout,
+            } => {
+                check_positive(*distance, 5.0, q("distance"), "m")?;
+                check_positive(*push_force, 200.0, q("push_force"), "N")?;
+                check_positive(*push_damping, 1e5, q("push_damping"), "N·s/m")?;
+                check_positive(*max_speed, vmax, q("max_speed"), speed_unit)?;
+                check_range(*align_gain, 0.0, 10.0, q("align_gain"), "(m/s)/(N·m)")?;
+                check_range(*regulation_lever, 0.0, 1.0, q("regulation_lever"), "m")?;
+                check_range(*align_deadband, 0.0, 1.0, q("align_deadband"), "m")?;
+                check_positive(*align_speed_limit, vmax, q("align_speed_limit"), speed_unit)?;
+                check_range(*support_force, 0.0, 50.0, q("support_force"), "N")?;
+                check_positive(*support_damping, 1e5, q("support_damping"), "N·s/m")?;
+                check_range(*lost_force, 0.0, 100.0, q("lost_force"), "N")?;
+                check_positive(*lost_time, 60.0, q("lost_time"), "s")?;
+                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
+            }
+            Action::Disconnect {
+                speed,
+                height,
+                release_force,
+                timeout,
+            } => {
+                check_positive(*speed, vmax, q("speed"), speed_unit)?;
+                check_positive(*height, 2.0, q("height"), "m")?;
+                check_positive(*release_force, 100.0, q("release_force"), "N")?;
+                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn validate_against_scene(task: &Task, scene: &Scene) -> Result<(), Issue> {
+    check(
+        scene.objects.iter().any(|o| o.name == task.goal.object),
+        "goal.object",
+        format!(
+            "no object `{}` in the scene (it has: {})",
+            task.goal.object,
+            scene
+                .objects
+                .iter()
+                .map(|o| o.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    )
+}
+
+/// The task that runs when none is given: the line pusher moves a 2 kg block 0.3 m, starting
+/// 4 cm off the block's centre line.
+pub const DEFAULT_TASK_TOML: &str = include_str!("default_task.toml");
+
+/// Parse [`DEFAULT_TASK_TOML`].
+pub fn default_task() -> ResolvedTask {
+    parse_task(DEFAULT_TASK_TOML, Path::new("<default task>"), None)
+        .expect("the embedded default task is valid (checked by a unit test)")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(text: &str) -> LoadError {
+        parse_task(text, Path::new("t.toml"), None).unwrap_err()
+    }
+
+    #[test]
+    fn default_task_is_valid() {
+        let t = default_task();
+        assert_eq!(t.task.actions.len(), 4);
+        assert_eq!(t.scene().objects[0].mass, 2.0);
+    }
+
+    #[test]
+    fn unknown_field_names_file_line_and_field() {
+        let text = DEFAULT_TASK_TOML.replace("[goal]\n", "[goal]\ncolour = \"red\"\n");
+        let e = err(&text);
+        let expected_line = text.lines().position(|l| l.starts_with("colour")).unwrap() + 1;
+        assert_eq!(e.line, Some(expected_line), "{e}");
+        assert_eq!(e.field, "colour");
+        assert!(e.message.contains("unknown field `colour`"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with(&format!("t.toml:{expected_line}:")),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn wrong_type_is_an_error_with_its_line() {
+        let text = DEFAULT_TASK_TOML.replace("mass = 2.0", "mass = \"heavy\"");
+        let e = err(&text);
+        let expected_line = text.lines().position(|l| l.contains("\"heavy\"")).unwrap() + 1;
+        assert_eq!(e.line, Some(expected_line), "{e}");
+        assert_eq!(e.field, "mass");
+        assert!(e.message.contains("invalid type"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_value_names_the_field_path() {
+        let text = DEFAULT_TASK_TOML.replace("mass = 2.0", "mass = -2.0");
+        let e = err(&text);
+        assert_eq!(e.field, "scene.objects[0].mass");
+        let expected_line = text
+            .lines()
+            .position(|l| l.contains("mass = -2.0"))
+            .unwrap()
+            + 1;
+        assert_eq!(e.line, Some(expected_line), "{e}");
+        assert!(e.message.contains("out of range"), "{e}");
+    }
+
+    #[test]
+    fn friction_above_two_is_rejected() {
+        let text = DEFAULT_TASK_TOML.replacen("friction = 0.5", "friction = 2.5", 1);
+        let e = err(&text);
+        assert_eq!(e.field, "scene.table.friction");
+        assert!(e.line.is_some());
+    }
+
+    #[test]
+    fn action_speed_above_the_limit_is_rejected() {
+        let text = DEFAULT_TASK_TOML.replacen("speed = 0.02", "speed = 0.9", 1);
+        let e = err(&text);
+        assert_eq!(e.field, "actions[0].speed");
+        assert!(e.message.contains("max_linear_speed"), "{e}");
+        let expected_line = text
+            .lines()
+            .position(|l| l.contains("speed = 0.9"))
+            .unwrap()
+            + 1;
+        assert_eq!(e.line, Some(expected_line), "{e}");
+    }
+
+    #[test]
+    fn unknown_action_name_is_rejected() {
+        let text = DEFAULT_TASK_TOML.replacen("kind = \"reach\"", "kind = \"teleport\"", 1);
+        let e = err(&text);
+        assert!(e.message.contains("unknown variant `teleport`"), "{e}");
+        assert!(e.line.is_some(), "{e}");
+    }
+
+    #[test]
+    fn missing_field_is_rejected() {
+        let text = DEFAULT_TASK_TOML.replacen("distance = 0.3\n", "", 1);
+        let e = err(&text);
+        assert!(e.message.contains("missing field `distance`"), "{e}");
+    }
+
+    #[test]
+    fn goal_must_name_a_scene_object() {
+        let text = DEFAULT_TASK_TOML.replace("object = \"block\"", "object = \"ghost\"");
+        let e = err(&text);
+        assert_eq!(e.field, "goal.object");
+        assert!(e.message.contains("no object `ghost`"), "{e}");
+    }
+
+    #[test]
+    fn scene_file_is_resolved_relative_to_the_task() {
+        let dir = std::env::temp_dir().join(format!("pushstack-schema-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let default = default_task();
+        let scene_text = toml::to_string(default.scene()).unwrap();
+        std::fs::write(dir.join("scene.toml"), &scene_text).unwrap();
+        let mut task = default.task.clone();
+        task.scene = None;
+        task.scene_file = Some("scene.toml".into());
+        std::fs::write(dir.join("task.toml"), toml::to_string(&task).unwrap()).unwrap();
+        let loaded = load_task_file(&dir.join("task.toml")).unwrap();
+        assert_eq!(loaded.scene(), default.scene());
+
+        // An error inside the scene file names the scene file.
+        std::fs::write(
+            dir.join("scene.toml"),
+            scene_text.replacen("mass = 0.5", "mass = 0.0", 1),
+        )
+        .unwrap();
+        let e = load_task_file(&dir.join("task.toml")).unwrap_err();
+        assert!(e.file.ends_with("scene.toml"), "{e}");
+        assert_eq!(e.field, "end_effector.mass");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
