@@ -1,0 +1,15 @@
+//! What every process of the stack shares: typed iceoryx2 topics with their wake-up events,
+//! the cyclic timer, real-time setup, signal handling and logging.
+//!
+//! Nothing here knows about pushing; it is the plumbing the plant, the controller and the
+//! supervisor are built on.
+
+pub mod clock;
+pub mod gate;
+pub mod ipc;
+pub mod logging;
+pub mod rt;
+pub mod service;
+pub mod signals;
+
+pub use clock::ClockMode;
