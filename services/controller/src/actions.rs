@@ -1,0 +1,381 @@
+//! Execution of one atomic action: the twist it commands for each state and the sub-goal that
+//! ends it. The end conditions are evaluated here, where the state arrives, from the same data
+//! the command is computed from; the supervisor confirms by sending the next action. This
+//! keeps the lockstep trace deterministic with no extra hop per cycle.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use shared_types::{
+    action_flags, ActionCommand, ActionKind, ActionOutcome, ActionStatus, EndReason, Frame,
+    RobotState, Twist, UnknownCode,
+};
+
+use crate::laws::{admittance, alignment, regulated_push_speed};
+
+/// What one action does with one state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Step {
+    /// Command this twist (tool frame).
+    Move(Twist),
+    /// The action is over.
+    End(ActionOutcome, EndReason),
+}
+
+/// Where the action started, fixed at its first state.
+#[derive(Debug, Clone, Copy)]
+struct Start {
+    stamp_ns: u64,
+    position: Vector3<f64>,
+    /// The push direction (tool y) in the world at the start, projected on the table plane.
+    push_direction: Vector3<f64>,
+}
+
+/// One action in progress.
+#[derive(Debug, Clone)]
+pub struct ActionRunner {
+    command: ActionCommand,
+    kind: ActionKind,
+    start: Option<Start>,
+    lost_since_ns: Option<u64>,
+    max_force: f64,
+    max_torque_z: f64,
+    travelled: f64,
+}
+
+fn orientation(state: &RobotState) -> UnitQuaternion<f64> {
+    let [x, y, z, w] = state.tcp_pose.orientation;
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
+}
+
+/// Check that a state can be acted on; names the first bad field.
+pub fn validate_state(state: &RobotState) -> Result<(), &'static str> {
+    let groups: [(&'static str, &[f64]); 6] = [
+        ("tcp_pose.position", &state.tcp_pose.position),
+        ("tcp_pose.orientation", &state.tcp_pose.orientation),
+        ("tcp_twist.linear", &state.tcp_twist.linear),
+        ("tcp_twist.angular", &state.tcp_twist.angular),
+        ("wrench.force", &state.wrench.force),
+        ("wrench.torque", &state.wrench.torque),
+    ];
+    for (name, values) in groups {
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(name);
+        }
+    }
+    let norm: f64 = state
+        .tcp_pose
+        .orientation
+        .iter()
+        .map(|v| v * v)
+        .sum::<f64>()
+        .sqrt();
+    if (norm - 1.0).abs() > 1e-3 {
+        return Err("tcp_pose.orientation");
+    }
+    if state.wrench_frame != Frame::Tool as u32 {
+        return Err("wrench_frame");
+    }
+    Ok(())
+}
+
+impl ActionRunner {
+    /// Prepare an action; fails on an unknown action code.
+    pub fn new(command: ActionCommand) -> Result<Self, UnknownCode> {
+        Ok(Self {
+            kind: ActionKind::try_from(command.kind)?,
+            command,
+            start: None,
+            lost_since_ns: None,
+            max_force: 0.0,
+            max_torque_z: 0.0,
+            travelled: 0.0,
+        })
+    }
+
+    /// The action's kind.
+    pub fn kind(&self) -> ActionKind {
+        self.kind
+    }
+
+    /// The action's sequence number.
+    pub fn seq(&self) -> u64 {
+        self.command.seq
+    }
+
+    /// A report on this action at `state_seq`.
+    pub fn report(
+        &self,
+        state_seq: u64,
+        outcome: ActionOutcome,
+        reason: EndReason,
+    ) -> ActionStatus {
+        ActionStatus {
+            action_seq: self.command.seq,
+            state_seq,
+            outcome: outcome as u32,
+            reason: reason as u32,
+            max_force: self.max_force,
+            max_torque_z: self.max_torque_z,
+            travelled: self.travelled,
+        }
+    }
+
+    /// The twist for this (validated) state, or the end of the action.
+    pub fn step(&mut self, state: &RobotState) -> Step {
+        let rotation = orientation(state);
+        let position = Vector3::from(state.tcp_pose.position);
+        let start = *self.start.get_or_insert_with(|| {
+            let mut push = rotation * Vector3::y();
+            push.z = 0.0;
+            Start {
+                stamp_ns: state.stamp_ns,
+                position,
+                push_direction: push.try_normalize(1e-9).unwrap_or_else(Vector3::y),
+            }
+        });
+        let force = Vector3::from(state.wrench.force);
+        let torque_z = state.wrench.torque[2];
+        self.max_force = self.max_force.max(force.norm());
+        self.max_torque_z = self.max_torque_z.max(torque_z.abs());
+        let moved = position - start.position;
+        self.travelled = (moved.x * moved.x + moved.y * moved.y).sqrt();
+        let elapsed = state.stamp_ns.saturating_sub(start.stamp_ns) as f64 * 1e-9;
+        let p = &self.command.params;
+        if self.kind != ActionKind::Idle && elapsed >= p.timeout {
+            return Step::End(ActionOutcome::Failed, EndReason::Timeout);
+        }
+
+        let mut twist = Twist::default();
+        match self.kind {
+            ActionKind::Idle => {}
+            ActionKind::Reach => {
+                if force.z >= p.end_force {
+                    return Step::End(ActionOutcome::Done, EndReason::SupportContact);
+                }
+                twist.linear[2] = -p.speed;
+            }
+            ActionKind::Translate => {
+                if -force.y >= p.end_force {
+                    return Step::End(ActionOutcome::Done, EndReason::ObjectContact);
+                }
+                twist.linear[1] = p.speed;
+                twist.linear[2] = admittance(force.z, p.support_force, p.support_damping, p.speed);
+            }
+            ActionKind::Push => {
+                if moved.dot(&start.push_direction) >= p.distance {
+                    return Step::End(ActionOutcome::Done, EndReason::DistanceReached);
+                }
+                if -force.y < p.lost_force {
+                    let since = *self.lost_since_ns.get_or_insert(state.stamp_ns);
+                    if (state.stamp_ns - since) as f64 * 1e-9 >= p.lost_time {
+                        return Step::End(ActionOutcome::Failed, EndReason::ContactLost);
+                    }
+                } else {
+                    self.lost_since_ns = None;
+                }
+                // The contact's lever arm about the tool centre, |tau_z / F_y|: what the torque
+                // says about the offset, independent of how hard the object resists.
+                let lever = torque_z / (-force.y).max(p.lost_force);
+                let aligning = self.command.flags & action_flags::ALIGN != 0;
+                let speed_limit = if aligning {
+                    regulated_push_speed(p.speed, lever, p.regulation_lever)
+                } else {
+                    p.speed
+                };
+                twist.linear[1] = admittance(force.y, -p.push_force, p.push_damping, speed_limit);
+                if aligning {
+                    let band = p.align_deadband * (-force.y).max(0.0);
+                    twist.linear[0] = alignment(torque_z, p.align_gain, band, p.align_speed_limit);
+                }
+                twist.linear[2] = admittance(force.z, p.support_force, p.support_damping, p.speed);
+            }
+            ActionKind::Disconnect => {
+                let risen = position.z - start.position.z;
+                let released = force.norm() < p.end_force;
+                if risen >= p.distance && released {
+                    return Step::End(ActionOutcome::Done, EndReason::ContactReleased);
+                }
+                // Back away from the object while still touching it, so the tool does not
+                // rub up its face; rise throughout.
+                if !released {
+                    twist.linear[1] = -p.speed;
+                }
+                twist.linear[2] = p.speed;
+            }
+        }
+        Step::Move(twist)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared_types::ActionParams;
+
+    fn state(seq: u64, position: [f64; 3], force: [f64; 3], torque_z: f64) -> RobotState {
+        let mut s = RobotState {
+            seq,
+            stamp_ns: seq * 1_000_000,
+            wrench_frame: Frame::Tool as u32,
+            ..Default::default()
+        };
+        s.tcp_pose.position = position;
+        s.wrench.force = force;
+        s.wrench.torque[2] = torque_z;
+        s
+    }
+
+    fn runner(kind: ActionKind, params: ActionParams, flags: u32) -> ActionRunner {
+        ActionRunner::new(ActionCommand {
+            seq: 1,
+            kind: kind as u32,
+            flags,
+            params,
+        })
+        .unwrap()
+    }
+
+    fn params() -> ActionParams {
+        ActionParams {
+            speed: 0.02,
+            end_force: 2.0,
+            distance: 0.1,
+            push_force: 15.0,
+            push_damping: 200.0,
+            support_force: 2.0,
+            support_damping: 400.0,
+            align_gain: 0.2,
+            align_speed_limit: 0.05,
+            lost_force: 1.0,
+            lost_time: 0.5,
+            regulation_lever: 0.0,
+            align_deadband: 0.0,
+            timeout: 10.0,
+        }
+    }
+
+    #[test]
+    fn reach_descends_until_support_force() {
+        let mut r = runner(ActionKind::Reach, params(), 0);
+        let Step::Move(t) = r.step(&state(0, [0.0; 3], [0.0; 3], 0.0)) else {
+            panic!()
+        };
+        assert_eq!(t.linear, [0.0, 0.0, -0.02]);
+        assert_eq!(
+            r.step(&state(1, [0.0; 3], [0.0, 0.0, 2.5], 0.0)),
+            Step::End(ActionOutcome::Done, EndReason::SupportContact)
+        );
+    }
+
+    #[test]
+    fn translate_ends_on_object_contact() {
+        let mut r = runner(ActionKind::Translate, params(), 0);
+        let Step::Move(t) = r.step(&state(0, [0.0; 3], [0.0, -0.5, 2.0], 0.0)) else {
+            panic!()
+        };
+        assert_eq!(t.linear[1], 0.02);
+        assert_eq!(
+            r.step(&state(1, [0.0; 3], [0.0, -3.0, 2.0], 0.0)),
+            Step::End(ActionOutcome::Done, EndReason::ObjectContact)
+        );
+    }
+
+    #[test]
+    fn push_aligns_only_when_asked_and_ends_at_distance() {
+        let mut aligned = runner(ActionKind::Push, params(), action_flags::ALIGN);
+        let mut blind = runner(ActionKind::Push, params(), 0);
+        let s = state(0, [0.0; 3], [0.0, -10.0, 2.0], -0.5);
+        let Step::Move(a) = aligned.step(&s) else {
+            panic!()
+        };
+        let Step::Move(b) = blind.step(&s) else {
+            panic!()
+        };
+        assert!(a.linear[0] > 0.0);
+        assert_eq!(b.linear[0], 0.0);
+        assert!((a.linear[1] - 0.02).abs() < 1e-12, "{:?}", a.linear);
+        assert_eq!(
+            aligned.step(&state(1, [0.0, 0.1, 0.0], [0.0, -10.0, 2.0], 0.0)),
+            Step::End(ActionOutcome::Done, EndReason::DistanceReached)
+        );
+    }
+
+    #[test]
+    fn push_distance_is_measured_along_the_initial_push_direction() {
+        let mut r = runner(ActionKind::Push, params(), 0);
+        r.step(&state(0, [0.0; 3], [0.0, -10.0, 2.0], 0.0));
+        // Sideways motion does not count.
+        assert!(matches!(
+            r.step(&state(1, [0.2, 0.0, 0.0], [0.0, -10.0, 2.0], 0.0)),
+            Step::Move(_)
+        ));
+    }
+
+    #[test]
+    fn push_fails_when_contact_stays_lost() {
+        let mut r = runner(ActionKind::Push, params(), 0);
+        r.step(&state(0, [0.0; 3], [0.0, -10.0, 2.0], 0.0));
+        assert!(matches!(
+            r.step(&state(100, [0.0; 3], [0.0, -0.2, 2.0], 0.0)),
+            Step::Move(_)
+        ));
+        assert!(matches!(
+            r.step(&state(500, [0.0; 3], [0.0, -0.2, 2.0], 0.0)),
+            Step::Move(_)
+        ));
+        assert_eq!(
+            r.step(&state(600, [0.0; 3], [0.0, -0.2, 2.0], 0.0)),
+            Step::End(ActionOutcome::Failed, EndReason::ContactLost)
+        );
+    }
+
+    #[test]
+    fn disconnect_needs_height_and_release() {
+        let mut r = runner(ActionKind::Disconnect, params(), 0);
+        r.step(&state(0, [0.0; 3], [0.0, -5.0, 2.0], 0.0));
+        assert!(matches!(
+            r.step(&state(1, [0.0, 0.0, 0.2], [0.0, -5.0, 0.0], 0.0)),
+            Step::Move(_)
+        ));
+        assert!(matches!(
+            r.step(&state(2, [0.0, 0.0, 0.05], [0.0; 3], 0.0)),
+            Step::Move(_)
+        ));
+        assert_eq!(
+            r.step(&state(3, [0.0, 0.0, 0.1], [0.0; 3], 0.0)),
+            Step::End(ActionOutcome::Done, EndReason::ContactReleased)
+        );
+    }
+
+    #[test]
+    fn timeout_fails_the_action() {
+        let mut r = runner(ActionKind::Reach, params(), 0);
+        r.step(&state(0, [0.0; 3], [0.0; 3], 0.0));
+        assert_eq!(
+            r.step(&state(10_000, [0.0; 3], [0.0; 3], 0.0)),
+            Step::End(ActionOutcome::Failed, EndReason::Timeout)
+        );
+    }
+
+    #[test]
+    fn unknown_action_code_is_an_error() {
+        let e = ActionRunner::new(ActionCommand {
+            kind: 77,
+            ..Default::default()
+        })
+        .unwrap_err();
+        assert_eq!(e.to_string(), "unknown action code 77");
+    }
+
+    #[test]
+    fn invalid_states_name_the_field() {
+        let mut s = state(0, [0.0; 3], [0.0; 3], 0.0);
+        assert_eq!(validate_state(&s), Ok(()));
+        s.wrench.torque[1] = f64::NAN;
+        assert_eq!(validate_state(&s), Err("wrench.torque"));
+        let mut s = state(0, [f64::INFINITY, 0.0, 0.0], [0.0; 3], 0.0);
+        assert_eq!(validate_state(&s), Err("tcp_pose.position"));
+        s.tcp_pose.position = [0.0; 3];
+        s.tcp_pose.orientation = [0.0; 4];
+        assert_eq!(validate_state(&s), Err("tcp_pose.orientation"));
+    }
+}

@@ -1,0 +1,33 @@
+//! The push controller: the paper's control laws as pure functions ([`laws`]), the execution of
+//! one atomic action with its end condition ([`actions`]), and the controller process
+//! ([`process`]).
+
+pub mod actions;
+pub mod laws;
+pub mod process;
+
+use std::time::Duration;
+
+use anyhow::Result;
+use runtime::service::ServiceArgs;
+
+/// Command line of the controller process.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(name = "controller", about = "Push controller of the push stack")]
+pub struct ControllerArgs {
+    #[command(flatten)]
+    pub service: ServiceArgs,
+}
+
+/// The controller process.
+pub fn main_with(args: ControllerArgs) -> Result<()> {
+    let started = runtime::service::start("controller", &args.service)?;
+    process::run(
+        &started.task,
+        &process::ControllerOptions {
+            instance: args.service.instance.clone(),
+            clock: args.service.clock,
+            action_timeout: Duration::from_secs(10),
+        },
+    )
+}

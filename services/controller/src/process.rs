@@ -1,0 +1,195 @@
+//! The controller process: answers every robot state with one twist command computed by the
+//! current action, and reports each action's start and end to the supervisor.
+//!
+//! It knows only the current action, never the sequence. In `lockstep`, when an action ends it
+//! waits for the supervisor's next action before answering the state at which it ended, so the
+//! command for that state is the same in every run. In `realtime` it answers "hold" meanwhile
+//! and never blocks the 1 kHz loop on the supervisor.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Result};
+use runtime::ipc::{Inbox, Outbox, TopicKind};
+use runtime::{signals, ClockMode};
+use shared_types::schema::ResolvedTask;
+use shared_types::{
+    command_flags, status, ActionCommand, ActionOutcome, ActionStatus, EndReason, Frame,
+    RobotState, Topics, Twist, TwistCommand,
+};
+
+use crate::actions::{validate_state, ActionRunner, Step};
+use crate::laws::clamp3;
+
+/// How the controller runs.
+#[derive(Debug, Clone)]
+pub struct ControllerOptions {
+    /// Instance name.
+    pub instance: String,
+    /// Lockstep or realtime.
+    pub clock: ClockMode,
+    /// Lockstep: longest wait for the supervisor's next action before giving up.
+    pub action_timeout: Duration,
+}
+
+struct Ports {
+    states: Inbox<RobotState>,
+    commands: Outbox<TwistCommand>,
+    actions: Inbox<ActionCommand>,
+    reports: Outbox<ActionStatus>,
+}
+
+struct Controller {
+    ports: Ports,
+    max_linear: f64,
+    max_angular: f64,
+    runner: Option<ActionRunner>,
+    command_seq: u64,
+    clamped: u64,
+}
+
+impl Controller {
+    fn send(&mut self, state: &RobotState, mut twist: Twist, hold: bool) -> Result<()> {
+        let clamped = clamp3(&mut twist.linear, self.max_linear)
+            | clamp3(&mut twist.angular, self.max_angular);
+        if clamped {
+            self.clamped += 1;
+        }
+        self.command_seq += 1;
+        self.ports.commands.send(TwistCommand {
+            seq: self.command_seq,
+            answers_state: state.seq,
+            action_seq: self.runner.as_ref().map_or(0, |r| r.seq()),
+            twist,
+            frame: Frame::Tool as u32,
+            flags: if hold { command_flags::HOLD } else { 0 },
+        })
+    }
+
+    /// Take the newest action the supervisor sent, if any, reporting its start at `state_seq`.
+    fn take_action(&mut self, state_seq: u64) -> Result<bool> {
+        let mut took = false;
+        while let Some(command) = self.ports.actions.next()? {
+            let runner = match ActionRunner::new(command) {
+                Ok(runner) => runner,
+                Err(e) => bail!("action {}: {e}", command.seq),
+            };
+            tracing::debug!(
+                seq = command.seq,
+                kind = runner.kind().name(),
+                "action received"
+            );
+            self.ports.reports.send(runner.report(
+                state_seq,
+                ActionOutcome::Started,
+                EndReason::None,
+            ))?;
+            self.runner = Some(runner);
+            took = true;
+        }
+        Ok(took)
+    }
+
+    /// Lockstep: block until the supervisor sends an action.
+    fn await_action(&mut self, state_seq: u64, timeout: Duration) -> Result<bool> {
+        let started = Instant::now();
+        loop {
+            if self.take_action(state_seq)? {
+                return Ok(true);
+            }
+            if signals::stop_requested() || started.elapsed() >= timeout {
+                return Ok(false);
+            }
+            self.ports.actions.wait(Duration::from_millis(50))?;
+        }
+    }
+
+    /// Answer one state.
+    fn answer(&mut self, state: &RobotState, options: &ControllerOptions) -> Result<()> {
+        self.take_action(state.seq)?;
+        if let Err(field) = validate_state(state) {
+            tracing::error!(
+                seq = state.seq,
+                "invalid robot state: non-finite or malformed `{field}`; holding still"
+            );
+            if let Some(runner) = self.runner.take() {
+                self.ports.reports.send(runner.report(
+                    state.seq,
+                    ActionOutcome::Failed,
+                    EndReason::BadInput,
+                ))?;
+            }
+            return self.send(state, Twist::default(), true);
+        }
+        loop {
+            let Some(runner) = self.runner.as_mut() else {
+                if options.clock == ClockMode::Lockstep
+                    && self.await_action(state.seq, options.action_timeout)?
+                {
+                    continue;
+                }
+                return self.send(state, Twist::default(), true);
+            };
+            match runner.step(state) {
+                Step::Move(twist) => return self.send(state, twist, false),
+                Step::End(outcome, reason) => {
+                    let report = runner.report(state.seq, outcome, reason);
+                    self.ports.reports.send(report)?;
+                    self.runner = None;
+                }
+            }
+        }
+    }
+}
+
+/// Run the controller until a termination signal or the plant's last state.
+pub fn run(task: &ResolvedTask, options: &ControllerOptions) -> Result<()> {
+    let topics = Topics::new(&options.instance);
+    let node = runtime::ipc::node("controller", &options.instance)?;
+    let ports = Ports {
+        states: Inbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?,
+        commands: Outbox::open(&node, &topics.twist_command(), TopicKind::Cyclic)?,
+        actions: Inbox::open(&node, &topics.action_command(), TopicKind::Ordered)?,
+        reports: Outbox::open(&node, &topics.action_status(), TopicKind::Ordered)?,
+    };
+    let mut controller = Controller {
+        ports,
+        max_linear: task.task.limits.max_linear_speed,
+        max_angular: task.task.limits.max_angular_speed,
+        runner: None,
+        command_seq: 0,
+        clamped: 0,
+    };
+    tracing::info!(instance = %options.instance, clock = options.clock.name(), "controller running");
+    let mut last_seq: Option<u64> = None;
+    let mut last_state_at = Instant::now();
+    let mut reported_silence = false;
+    while !signals::stop_requested() {
+        let state = controller.ports.states.latest()?;
+        let Some(state) = state.filter(|s| last_seq.is_none_or(|last| s.seq > last)) else {
+            controller.ports.states.wait(Duration::from_millis(20))?;
+            // Nothing to answer: the plant holds by itself. Say so once.
+            if !reported_silence
+                && last_seq.is_some()
+                && last_state_at.elapsed() > Duration::from_millis(500)
+            {
+                reported_silence = true;
+                tracing::warn!("no robot state for 500 ms; not commanding");
+            }
+            continue;
+        };
+        last_seq = Some(state.seq);
+        last_state_at = Instant::now();
+        reported_silence = false;
+        if state.status & status::SHUTTING_DOWN != 0 {
+            tracing::info!(seq = state.seq, "plant is shutting down");
+            break;
+        }
+        controller.answer(&state, options)?;
+    }
+    tracing::info!(
+        commands = controller.command_seq,
+        clamped = controller.clamped,
+        "controller stopped"
+    );
+    Ok(())
+}
