@@ -1,0 +1,121 @@
+//! The supervisor of the push stack: the command line, launching the services, the action
+//! state machine with its end conditions confirmed, health watching, and the summary.
+
+pub mod launch;
+pub mod run;
+pub mod summary;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use runtime::ClockMode;
+use shared_types::schema::{default_task, load_task_file};
+
+/// Exit code of a task that ran but failed (goal missed, action failed, fault).
+pub const EXIT_TASK_FAILED: u8 = 1;
+/// Exit code of bad input (unreadable or invalid task file, bad arguments).
+pub const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code when the stack could not be brought up.
+pub const EXIT_STARTUP: u8 = 3;
+
+/// Command line of the supervisor.
+#[derive(Debug, Parser)]
+#[command(
+    name = "supervisor",
+    about = "Force-guided pushing with a KUKA LWR 4+: runs push tasks on the simulated plant"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a push task (the built-in default task when no file is given).
+    Run {
+        /// Task file (TOML). Without it, the default task runs: a line pusher moves a 2 kg
+        /// block 0.3 m, starting 4 cm off-centre.
+        task: Option<PathBuf>,
+        /// `lockstep` (deterministic, as fast as possible) or `realtime` (1 kHz wall clock).
+        #[arg(long, default_value = "lockstep")]
+        clock: ClockMode,
+        /// Instance name for the topics (default: a fresh one).
+        #[arg(long)]
+        instance: Option<String>,
+        /// Write the plant's per-cycle trace (CSV) here.
+        #[arg(long)]
+        trace: Option<PathBuf>,
+        /// Write the summary as JSON here.
+        #[arg(long)]
+        summary: Option<PathBuf>,
+    },
+    /// Print the default task file.
+    DefaultTask,
+    /// (internal) The simulated plant service.
+    #[command(hide = true)]
+    Plant(sim_plant::PlantArgs),
+    /// (internal) The controller service.
+    #[command(hide = true)]
+    Controller(controller::ControllerArgs),
+}
+
+/// Run the command line.
+pub fn main_with(cli: Cli) -> ExitCode {
+    match cli.command {
+        Command::Plant(args) => runtime::service::exit_code(sim_plant::main_with(args)),
+        Command::Controller(args) => runtime::service::exit_code(controller::main_with(args)),
+        Command::DefaultTask => {
+            print!("{}", shared_types::schema::DEFAULT_TASK_TOML);
+            ExitCode::SUCCESS
+        }
+        Command::Run {
+            task,
+            clock,
+            instance,
+            trace,
+            summary,
+        } => {
+            runtime::logging::init("supervisor");
+            runtime::signals::install();
+            let task = match task {
+                Some(path) => match load_task_file(&path) {
+                    Ok(task) => task,
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return ExitCode::from(EXIT_BAD_INPUT);
+                    }
+                },
+                None => default_task(),
+            };
+            let options = run::RunOptions {
+                clock,
+                instance,
+                trace,
+                print_phases: true,
+            };
+            match run::run(&task, &options) {
+                Ok(result) => {
+                    println!("{result}");
+                    if let Some(path) = summary {
+                        let json = serde_json::to_string_pretty(&result).unwrap_or_default();
+                        if let Err(e) = std::fs::write(&path, json) {
+                            eprintln!("error: cannot write {}: {e}", path.display());
+                            return ExitCode::from(EXIT_STARTUP);
+                        }
+                    }
+                    if result.success {
+                        ExitCode::SUCCESS
+                    } else {
+                        ExitCode::from(EXIT_TASK_FAILED)
+                    }
+                }
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::from(EXIT_STARTUP)
+                }
+            }
+        }
+    }
+}

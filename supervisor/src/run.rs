@@ -1,0 +1,289 @@
+//! `supervisor run`: launch the stack for one task, drive the action sequence, watch health,
+//! and end with a summary. Every exit path stops the robot and reaps the services.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use runtime::ipc::{Inbox, Outbox, TopicKind};
+use runtime::{signals, ClockMode};
+use shared_types::schema::ResolvedTask;
+use shared_types::{
+    ActionCommand, ActionKind, ActionOutcome, ActionStatus, EndReason, ObjectPoses, RobotState,
+    Topics,
+};
+
+use crate::launch::{fresh_instance, run_dir, LaunchSpec, Services};
+use crate::summary::{judge_goal, PhaseRecord, Summary};
+
+/// Options of one run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Clock mode.
+    pub clock: ClockMode,
+    /// Instance name (default: fresh).
+    pub instance: Option<String>,
+    /// Plant trace (CSV) path.
+    pub trace: Option<PathBuf>,
+    /// Print phase lines as they happen.
+    pub print_phases: bool,
+}
+
+/// How long the plant may publish nothing before it counts as dead. Realtime publishes every
+/// millisecond; lockstep may pause while the controller waits for an action.
+fn silence_limit(clock: ClockMode) -> Duration {
+    match clock {
+        ClockMode::Realtime => Duration::from_millis(200),
+        ClockMode::Lockstep => Duration::from_secs(10),
+    }
+}
+
+struct Watch {
+    states: Inbox<RobotState>,
+    truth: Inbox<ObjectPoses>,
+    last_state: Option<RobotState>,
+    last_truth: Option<ObjectPoses>,
+    last_change: Instant,
+}
+
+impl Watch {
+    fn poll(&mut self) -> Result<()> {
+        if let Some(state) = self.states.latest()? {
+            if self.last_state.is_none_or(|s| s.seq != state.seq) {
+                self.last_change = Instant::now();
+            }
+            self.last_state = Some(state);
+        }
+        if let Some(truth) = self.truth.latest()? {
+            self.last_truth = Some(truth);
+        }
+        Ok(())
+    }
+    fn plant_time(&self) -> f64 {
+        self.last_state.map_or(0.0, |s| s.stamp_ns as f64 * 1e-9)
+    }
+}
+
+/// Run a task to its end. `Ok(summary)` also for a failed task; `Err` only when the stack
+/// could not be brought up at all.
+pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
+    let wall_start = Instant::now();
+    let instance = options.instance.clone().unwrap_or_else(fresh_instance);
+    let dir = run_dir(&instance);
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let task_file = dir.join("task.toml");
+    let text = toml::to_string(&task.task).context("cannot serialise the task")?;
+    std::fs::write(&task_file, text)
+        .with_context(|| format!("cannot write {}", task_file.display()))?;
+
+    // Whatever a killed stack left in shared memory goes before we start.
+    match runtime::ipc::clean_up_dead_nodes() {
+        Ok(0) => {}
+        Ok(n) => tracing::info!("removed the resources of {n} dead iceoryx2 nodes"),
+        Err(e) => tracing::warn!("could not clean up dead iceoryx2 nodes: {e:#}"),
+    }
+
+    let topics = Topics::new(&instance);
+    let node = runtime::ipc::node("supervisor", &instance)?;
+    let actions =
+        Outbox::<ActionCommand>::open(&node, &topics.action_command(), TopicKind::Ordered)?;
+    let reports = Inbox::<ActionStatus>::open(&node, &topics.action_status(), TopicKind::Ordered)?;
+    let mut watch = Watch {
+        states: Inbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?,
+        truth: Inbox::open(&node, &topics.object_poses(), TopicKind::Cyclic)?,
+        last_state: None,
+        last_truth: None,
+        last_change: Instant::now(),
+    };
+
+    let spec = LaunchSpec {
+        instance: &instance,
+        task_file: &task_file,
+        clock: options.clock,
+    };
+    let mut services = Services::default();
+    let mut plant_extra = Vec::new();
+    if let Some(trace) = &options.trace {
+        plant_extra.push("--trace".to_string());
+        plant_extra.push(trace.display().to_string());
+    }
+    services.launch("plant", &spec, &plant_extra)?;
+    services.launch("controller", &spec, &[])?;
+    if options.print_phases {
+        println!(
+            "task: {} ({} clock, instance {instance})",
+            task.task.name,
+            options.clock.name()
+        );
+    }
+
+    let sequence = &task.task.actions;
+    let mut next_index = 0usize;
+    let mut phases: Vec<PhaseRecord> = Vec::new();
+    let mut failure: Option<String> = None;
+    let mut started_at: Option<f64> = None;
+
+    let send_next =
+        |index: usize| -> Result<()> { actions.send(sequence[index].to_command(index as u64 + 1)) };
+    send_next(0)?;
+    next_index = next_index.max(1);
+
+    'supervise: loop {
+        if signals::stop_requested() {
+            failure = Some(format!("interrupted by signal {}", signals::stop_signal()));
+            break;
+        }
+        if let Some((name, status)) = services.poll_exited() {
+            failure = Some(format!("the {name} exited unexpectedly ({status})"));
+            break;
+        }
+        watch.poll()?;
+        if watch.last_change.elapsed() > silence_limit(options.clock) {
+            failure = Some(format!(
+                "the plant published no new state for {} ms",
+                silence_limit(options.clock).as_millis()
+            ));
+            break;
+        }
+        if watch.plant_time() > task.task.timeout {
+            failure = Some(format!(
+                "task timeout of {} s (plant time) passed",
+                task.task.timeout
+            ));
+            break;
+        }
+        while let Some(report) = reports.next()? {
+            let Some(index) = (report.action_seq as usize)
+                .checked_sub(1)
+                .filter(|i| *i < sequence.len())
+            else {
+                continue;
+            };
+            let name = sequence[index].name();
+            let at = report.state_seq as f64 * task.scene().physics.dt;
+            let outcome = ActionOutcome::try_from(report.outcome);
+            let reason = EndReason::try_from(report.reason).unwrap_or(EndReason::None);
+            match outcome {
+                Ok(ActionOutcome::Started) => {
+                    started_at = Some(at);
+                    if options.print_phases {
+                        println!(
+                            "[{at:8.3} s] phase {}/{}: {name}",
+                            index + 1,
+                            sequence.len()
+                        );
+                    }
+                }
+                Ok(ended) => {
+                    let done = ended == ActionOutcome::Done;
+                    let record = PhaseRecord {
+                        action: name.to_string(),
+                        start_s: started_at.unwrap_or(at),
+                        end_s: at,
+                        outcome: if done { "done" } else { "failed" }.to_string(),
+                        reason: reason.describe().to_string(),
+                        max_force: report.max_force,
+                        max_torque_z: report.max_torque_z,
+                    };
+                    if options.print_phases {
+                        println!(
+                            "[{at:8.3} s]   {name} {}: {} (max |F| {:.2} N, max |tau_z| {:.3} N·m, moved {:.3} m)",
+                            record.outcome, record.reason, report.max_force, report.max_torque_z, report.travelled
+                        );
+                    }
+                    phases.push(record);
+                    if !done {
+                        failure = Some(format!(
+                            "action {} ({name}) failed: {}",
+                            index + 1,
+                            reason.describe()
+                        ));
+                        break 'supervise;
+                    }
+                    if index + 1 == sequence.len() {
+                        break 'supervise;
+                    }
+                    if next_index == index + 1 {
+                        send_next(next_index)?;
+                        next_index += 1;
+                    }
+                }
+                Err(e) => tracing::warn!("ignoring a malformed action report: {e}"),
+            }
+        }
+        reports.wait(Duration::from_millis(5))?;
+        actions.refresh()?;
+    }
+
+    // Safe stop: the controller holds still from here on; then the services are stopped.
+    let _ = actions.send(ActionCommand {
+        seq: sequence.len() as u64 + 1,
+        kind: ActionKind::Idle as u32,
+        ..Default::default()
+    });
+    watch.poll()?;
+    let final_truth = watch.last_truth;
+    let final_state = watch.last_state;
+    let killed = services.stop_all(Duration::from_secs(3));
+    if !killed.is_empty() {
+        tracing::warn!(?killed, "services had to be killed");
+    }
+    let wall_s = wall_start.elapsed().as_secs_f64();
+
+    let goal_index = task
+        .scene()
+        .objects
+        .iter()
+        .position(|o| o.name == task.task.goal.object)
+        .unwrap_or(0);
+    let final_pose = final_truth
+        .filter(|t| (t.count as usize) > goal_index)
+        .map(|t| t.poses[goal_index]);
+    let (position_error, yaw_change_deg, goal_met, object_position) = match &final_pose {
+        Some(pose) => {
+            let (e, y, m) = judge_goal(task, pose);
+            (e, y, m, [pose.position[0], pose.position[1]])
+        }
+        None => (f64::NAN, f64::NAN, false, [f64::NAN; 2]),
+    };
+    if failure.is_none() && !goal_met {
+        failure = Some(if final_pose.is_none() {
+            "no ground truth received from the plant".to_string()
+        } else {
+            format!(
+                "goal missed: {:.1} mm from the goal (tolerance {:.1}), yaw changed {:.2}° (tolerance {:.1})",
+                position_error * 1000.0,
+                task.task.goal.position_tolerance * 1000.0,
+                yaw_change_deg,
+                task.task.goal.yaw_tolerance_deg
+            )
+        });
+    }
+    let simulated_s = final_state.map_or(0.0, |s| s.stamp_ns as f64 * 1e-9);
+    std::fs::remove_file(&task_file).ok();
+    std::fs::remove_dir(&dir).ok();
+    Ok(Summary {
+        task: task.task.name.clone(),
+        instance,
+        clock: options.clock.name().to_string(),
+        success: failure.is_none(),
+        failure,
+        phases,
+        object_position,
+        goal_position: task.task.goal.position,
+        position_error,
+        yaw_change_deg,
+        goal_met,
+        simulated_s,
+        wall_s,
+        speed_ratio: if wall_s > 0.0 {
+            simulated_s / wall_s
+        } else {
+            0.0
+        },
+        cycles: final_state.map_or(0, |s| s.seq),
+        missed_commands: final_state.map_or(0, |s| s.commands_missed),
+        clamped_commands: final_state.map_or(0, |s| s.commands_clamped),
+        rejected_commands: final_state.map_or(0, |s| s.commands_rejected),
+    })
+}

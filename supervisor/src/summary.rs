@@ -1,0 +1,161 @@
+//! The verdict on a finished task: where the object ended versus the goal, and what it cost.
+
+use serde::Serialize;
+use shared_types::schema::ResolvedTask;
+use shared_types::Pose;
+
+/// One phase as it happened.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PhaseRecord {
+    /// Action name.
+    pub action: String,
+    /// Plant time at the start, s.
+    pub start_s: f64,
+    /// Plant time at the end, s.
+    pub end_s: f64,
+    /// `done` or `failed`.
+    pub outcome: String,
+    /// The end reason.
+    pub reason: String,
+    /// Largest |F| during the phase, N.
+    pub max_force: f64,
+    /// Largest |tau_z| during the phase, N·m.
+    pub max_torque_z: f64,
+}
+
+/// The summary of a run, printed at the end and optionally written as JSON.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Task label.
+    pub task: String,
+    /// Instance name.
+    pub instance: String,
+    /// `lockstep` or `realtime`.
+    pub clock: String,
+    /// Whether every action completed and the goal was met.
+    pub success: bool,
+    /// Why not, if not.
+    pub failure: Option<String>,
+    /// The phases in order.
+    pub phases: Vec<PhaseRecord>,
+    /// Final object position in the plane, m.
+    pub object_position: [f64; 2],
+    /// Goal position, m.
+    pub goal_position: [f64; 2],
+    /// Distance from the goal, m.
+    pub position_error: f64,
+    /// Yaw change of the object, degrees.
+    pub yaw_change_deg: f64,
+    /// Whether position and yaw are within the tolerances.
+    pub goal_met: bool,
+    /// Plant time simulated (or run), s.
+    pub simulated_s: f64,
+    /// Wall time from launch to the end, s.
+    pub wall_s: f64,
+    /// Simulated seconds per wall second.
+    pub speed_ratio: f64,
+    /// Plant cycles.
+    pub cycles: u64,
+    /// Cycles the plant held for want of a fresh command.
+    pub missed_commands: u64,
+    /// Commands the plant clamped to the limits.
+    pub clamped_commands: u64,
+    /// Commands the plant rejected.
+    pub rejected_commands: u64,
+}
+
+fn yaw_of(pose: &Pose) -> f64 {
+    let [x, y, z, w] = pose.orientation;
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
+/// Wrap an angle to (-pi, pi].
+fn wrap(angle: f64) -> f64 {
+    let a = angle.rem_euclid(std::f64::consts::TAU);
+    if a > std::f64::consts::PI {
+        a - std::f64::consts::TAU
+    } else {
+        a
+    }
+}
+
+/// Goal measures for the object's final pose: (position error m, yaw change deg, met).
+pub fn judge_goal(task: &ResolvedTask, final_pose: &Pose) -> (f64, f64, bool) {
+    let goal = &task.task.goal;
+    let initial_yaw = task
+        .scene()
+        .objects
+        .iter()
+        .find(|o| o.name == goal.object)
+        .map_or(0.0, |o| o.yaw_deg.to_radians());
+    let dx = final_pose.position[0] - goal.position[0];
+    let dy = final_pose.position[1] - goal.position[1];
+    let error = (dx * dx + dy * dy).sqrt();
+    let yaw_change = wrap(yaw_of(final_pose) - initial_yaw).to_degrees();
+    let met = error <= goal.position_tolerance && yaw_change.abs() <= goal.yaw_tolerance_deg;
+    (error, yaw_change, met)
+}
+
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "summary: {}",
+            if self.success { "SUCCESS" } else { "FAILED" }
+        )?;
+        if let Some(why) = &self.failure {
+            writeln!(f, "  reason:          {why}")?;
+        }
+        writeln!(
+            f,
+            "  object:          ({:.4}, {:.4}) m, goal ({:.4}, {:.4}) m, error {:.1} mm",
+            self.object_position[0],
+            self.object_position[1],
+            self.goal_position[0],
+            self.goal_position[1],
+            self.position_error * 1000.0
+        )?;
+        writeln!(f, "  yaw change:      {:.2}°", self.yaw_change_deg)?;
+        writeln!(
+            f,
+            "  duration:        {:.3} s simulated, {:.3} s wall ({:.1}x real time, {} clock)",
+            self.simulated_s, self.wall_s, self.speed_ratio, self.clock
+        )?;
+        write!(
+            f,
+            "  cycles:          {} ({} missed commands, {} clamped, {} rejected)",
+            self.cycles, self.missed_commands, self.clamped_commands, self.rejected_commands
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared_types::schema::default_task;
+
+    fn pose(x: f64, y: f64, yaw_deg: f64) -> Pose {
+        let h = yaw_deg.to_radians() / 2.0;
+        Pose {
+            position: [x, y, 0.0],
+            orientation: [0.0, 0.0, h.sin(), h.cos()],
+        }
+    }
+
+    #[test]
+    fn goal_is_judged_on_distance_and_yaw() {
+        let task = default_task();
+        let (e, yaw, met) = judge_goal(&task, &pose(0.0, 0.3, 0.0));
+        assert!(e < 1e-12 && yaw.abs() < 1e-9 && met);
+        let (e, _, met) = judge_goal(&task, &pose(0.0, 0.27, 0.0));
+        assert!((e - 0.03).abs() < 1e-9 && !met);
+        let (_, yaw, met) = judge_goal(&task, &pose(0.0, 0.3, -7.0));
+        assert!((yaw + 7.0).abs() < 1e-9 && !met);
+    }
+
+    #[test]
+    fn yaw_change_wraps() {
+        assert!((wrap(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
+        assert!((wrap(-0.1) + 0.1).abs() < 1e-12);
+    }
+}
