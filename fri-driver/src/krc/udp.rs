@@ -1,0 +1,207 @@
+//! Real-time loopback runner: the emulator behind a UDP socket on this machine.
+//!
+//! Every cycle it sends one measurement to the remote and then, until the next cycle's
+//! absolute deadline, polls the socket without blocking and hands each datagram to the
+//! emulator. Deadlines are `start + k * cycle`, so sleep overshoot does not accumulate.
+//! Polling with short sleeps instead of a socket read timeout keeps the timing at
+//! sleep resolution; socket timeouts are rounded to the kernel tick on some systems.
+
+use std::io::ErrorKind;
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use thiserror::Error;
+
+use crate::codec::CodecError;
+
+use super::emulator::{KrcEmulator, MsrDatagram};
+
+/// KUKA's default FRI port on the remote PC.
+pub const DEFAULT_REMOTE_PORT: u16 = 49938;
+
+/// Receive buffer size: larger than any FRI datagram, so an oversized one is seen whole
+/// and rejected for its length instead of being cut to size.
+const RECEIVE_BUFFER: usize = 2048;
+
+/// Where and how long to run.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct UdpConfig {
+    /// Local address to bind (loopback only; port 0 picks a free one).
+    pub bind: SocketAddr,
+    /// The remote's address (loopback only).
+    pub remote: SocketAddr,
+    /// Stop after this many cycles; `None` runs until the stop flag is set.
+    pub max_cycles: Option<u64>,
+    /// Sleep between polls of the socket.
+    pub poll_interval: Duration,
+}
+
+impl Default for UdpConfig {
+    fn default() -> Self {
+        let localhost = IpAddr::V4(Ipv4Addr::LOCALHOST);
+        UdpConfig {
+            bind: SocketAddr::new(localhost, 0),
+            remote: SocketAddr::new(localhost, DEFAULT_REMOTE_PORT),
+            max_cycles: None,
+            poll_interval: Duration::from_micros(100),
+        }
+    }
+}
+
+/// Why the runner could not run or stopped early.
+#[derive(Debug, Error)]
+pub enum UdpError {
+    /// Only loopback addresses are allowed: the emulator is a test tool, not a robot.
+    #[error("{role} address {addr} is not a loopback address")]
+    NotLoopback {
+        /// `"bind"` or `"remote"`.
+        role: &'static str,
+        /// The address given.
+        addr: SocketAddr,
+    },
+    /// The socket failed.
+    #[error("UDP socket error: {0}")]
+    Io(#[from] std::io::Error),
+    /// A measurement could not be encoded.
+    #[error("cannot encode measurement: {0}")]
+    Encode(#[from] CodecError),
+}
+
+/// What a run did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RunSummary {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles that started late because the previous one overran its deadline.
+    pub overruns: u64,
+    /// Sends that failed transiently (e.g. no listener yet).
+    pub send_errors: u64,
+    /// Receives that failed transiently.
+    pub receive_errors: u64,
+}
+
+/// A bound socket ready to run an emulator.
+#[derive(Debug)]
+pub struct LoopbackRunner {
+    socket: UdpSocket,
+    config: UdpConfig,
+}
+
+fn require_loopback(role: &'static str, addr: SocketAddr) -> Result<(), UdpError> {
+    if addr.ip().is_loopback() {
+        Ok(())
+    } else {
+        Err(UdpError::NotLoopback { role, addr })
+    }
+}
+
+// Errors a peer that is not (yet) listening produces on loopback; they do not end a run.
+fn is_transient(kind: ErrorKind) -> bool {
+    matches!(
+        kind,
+        ErrorKind::ConnectionRefused | ErrorKind::ConnectionReset | ErrorKind::Interrupted
+    )
+}
+
+impl LoopbackRunner {
+    /// Checks the addresses and binds the socket.
+    pub fn bind(config: UdpConfig) -> Result<Self, UdpError> {
+        require_loopback("bind", config.bind)?;
+        require_loopback("remote", config.remote)?;
+        let socket = UdpSocket::bind(config.bind)?;
+        socket.set_nonblocking(true)?;
+        Ok(LoopbackRunner { socket, config })
+    }
+
+    /// The bound local address, the source of every measurement.
+    pub fn local_addr(&self) -> Result<SocketAddr, UdpError> {
+        Ok(self.socket.local_addr()?)
+    }
+
+    /// Runs until `max_cycles` or until `stop` is set, calling `observe` after each
+    /// measurement is sent. Time 0 of the emulator is the start of the run.
+    pub fn run<F>(
+        &self,
+        emulator: &mut KrcEmulator,
+        stop: &AtomicBool,
+        mut observe: F,
+    ) -> Result<RunSummary, UdpError>
+    where
+        F: FnMut(&KrcEmulator, &MsrDatagram),
+    {
+        let cycle = Duration::from_millis(u64::from(emulator.config().cycle_time_ms));
+        let start = Instant::now();
+        let mut deadline = start;
+        let mut summary = RunSummary::default();
+        let mut buf = [0u8; RECEIVE_BUFFER];
+        while self
+            .config
+            .max_cycles
+            .is_none_or(|max| summary.cycles < max)
+            && !stop.load(Ordering::Relaxed)
+        {
+            let datagram = emulator.make_datagram(start.elapsed().as_secs_f64())?;
+            match self.socket.send_to(datagram.as_bytes(), self.config.remote) {
+                Ok(_) => {}
+                Err(e) if is_transient(e.kind()) => summary.send_errors += 1,
+                Err(e) => return Err(e.into()),
+            }
+            observe(emulator, &datagram);
+            summary.cycles += 1;
+
+            deadline += cycle;
+            let now = Instant::now();
+            if now > deadline {
+                // Start the next cycle at once, and measure later ones from here: bursting
+                // to catch up would hand the remote several packets in one period.
+                summary.overruns += 1;
+                deadline = now;
+            }
+            self.receive_until(emulator, start, deadline, &mut buf, &mut summary)?;
+        }
+        Ok(summary)
+    }
+
+    fn receive_until(
+        &self,
+        emulator: &mut KrcEmulator,
+        start: Instant,
+        deadline: Instant,
+        buf: &mut [u8; RECEIVE_BUFFER],
+        summary: &mut RunSummary,
+    ) -> Result<(), UdpError> {
+        loop {
+            loop {
+                match self.socket.recv_from(buf) {
+                    Ok((len, _from)) => {
+                        // Rejected datagrams are counted by the emulator; the run goes on.
+                        let _ =
+                            emulator.receive_command(&buf[..len], start.elapsed().as_secs_f64());
+                    }
+                    Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+                    Err(e) if is_transient(e.kind()) => {
+                        summary.receive_errors += 1;
+                        break;
+                    }
+                    Err(e) => return Err(e.into()),
+                }
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(());
+            }
+            thread::sleep((deadline - now).min(self.config.poll_interval));
+        }
+    }
+}
+
+/// Binds per `config` and runs `emulator` until `max_cycles` or `stop`.
+pub fn run_loopback(
+    emulator: &mut KrcEmulator,
+    config: UdpConfig,
+    stop: &AtomicBool,
+) -> Result<RunSummary, UdpError> {
+    LoopbackRunner::bind(config)?.run(emulator, stop, |_, _| {})
+}
