@@ -10,6 +10,11 @@ use std::process::{Child, Command, ExitStatus};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
+
+/// The executable that provides the services: this one.
+pub fn own_executable() -> Result<PathBuf> {
+    std::env::current_exe().context("cannot find the supervisor's own executable")
+}
 use runtime::ClockMode;
 
 /// One launched service.
@@ -34,6 +39,8 @@ pub struct LaunchSpec<'a> {
     pub task_file: &'a Path,
     /// Clock mode.
     pub clock: ClockMode,
+    /// The multi-call executable that provides the services (normally this one).
+    pub exe: &'a Path,
 }
 
 impl Services {
@@ -44,8 +51,8 @@ impl Services {
         spec: &LaunchSpec,
         extra: &[String],
     ) -> Result<()> {
-        let exe = std::env::current_exe().context("cannot find the supervisor's own executable")?;
-        let mut command = Command::new(&exe);
+        let exe = spec.exe;
+        let mut command = Command::new(exe);
         command
             .arg(name)
             .arg("--instance")

@@ -50,6 +50,9 @@ pub enum Command {
         /// Write the summary as JSON here.
         #[arg(long)]
         summary: Option<PathBuf>,
+        /// Lockstep: run both services on this CPU (default: picked per instance).
+        #[arg(long)]
+        cpu: Option<usize>,
     },
     /// Print the default task file.
     DefaultTask,
@@ -76,6 +79,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
             instance,
             trace,
             summary,
+            cpu,
         } => {
             runtime::logging::init("supervisor");
             runtime::signals::install();
@@ -94,6 +98,8 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 instance,
                 trace,
                 print_phases: true,
+                service_exe: None,
+                cpu,
             };
             match run::run(&task, &options) {
                 Ok(result) => {

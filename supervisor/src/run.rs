@@ -13,7 +13,7 @@ use shared_types::{
     Topics,
 };
 
-use crate::launch::{fresh_instance, run_dir, LaunchSpec, Services};
+use crate::launch::{fresh_instance, own_executable, run_dir, LaunchSpec, Services};
 use crate::summary::{judge_goal, PhaseRecord, Summary};
 
 /// Options of one run.
@@ -27,6 +27,20 @@ pub struct RunOptions {
     pub trace: Option<PathBuf>,
     /// Print phase lines as they happen.
     pub print_phases: bool,
+    /// The executable providing the `plant` and `controller` services (default: this one).
+    pub service_exe: Option<PathBuf>,
+    /// Lockstep: the CPU both services share (default: picked from the instance name).
+    pub cpu: Option<usize>,
+}
+
+/// The CPU for a lockstep instance: one of the allowed CPUs, picked by the instance name so
+/// that concurrent stacks spread over the machine.
+fn lockstep_cpu(instance: &str) -> usize {
+    let cpus = runtime::rt::allowed_cpus();
+    let hash = instance.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x1000_0000_01b3)
+    });
+    cpus[(hash % cpus.len() as u64) as usize]
 }
 
 /// How long the plant may publish nothing before it counts as dead. Realtime publishes every
@@ -96,10 +110,15 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         last_change: Instant::now(),
     };
 
+    let exe = match &options.service_exe {
+        Some(exe) => exe.clone(),
+        None => own_executable()?,
+    };
     let spec = LaunchSpec {
         instance: &instance,
         task_file: &task_file,
         clock: options.clock,
+        exe: &exe,
     };
     let mut services = Services::default();
     let mut plant_extra = Vec::new();
@@ -107,8 +126,27 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         plant_extra.push("--trace".to_string());
         plant_extra.push(trace.display().to_string());
     }
+    // In realtime the plant (the clock) outranks the controller; both try SCHED_FIFO and fall
+    // back with a warning where the machine refuses it.
+    let mut controller_extra = Vec::new();
+    match options.clock {
+        ClockMode::Realtime => {
+            plant_extra.extend(["--rt-priority".to_string(), "80".to_string()]);
+            controller_extra.extend(["--rt-priority".to_string(), "70".to_string()]);
+        }
+        ClockMode::Lockstep => {
+            // Lockstep services take turns and never run at once: on one core each hand-over
+            // is a same-core wake-up (a few µs) instead of a cross-core one (tens of µs on a
+            // VM), which makes the simulation several times faster. Different instances
+            // spread over the cores.
+            let cpu = options.cpu.unwrap_or_else(|| lockstep_cpu(&instance));
+            for extra in [&mut plant_extra, &mut controller_extra] {
+                extra.extend(["--cpu".to_string(), cpu.to_string()]);
+            }
+        }
+    }
     services.launch("plant", &spec, &plant_extra)?;
-    services.launch("controller", &spec, &[])?;
+    services.launch("controller", &spec, &controller_extra)?;
     if options.print_phases {
         println!(
             "task: {} ({} clock, instance {instance})",
@@ -215,12 +253,18 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         actions.refresh()?;
     }
 
-    // Safe stop: the controller holds still from here on; then the services are stopped.
-    let _ = actions.send(ActionCommand {
-        seq: sequence.len() as u64 + 1,
-        kind: ActionKind::Idle as u32,
-        ..Default::default()
-    });
+    // Safe stop. In lockstep after a completed sequence the plant is frozen, waiting for the
+    // answer to the state at which the last action ended: simulated time stands still, and
+    // stopping it right there keeps the end of the trace deterministic. Otherwise the
+    // controller is told to hold still first.
+    let frozen = options.clock == ClockMode::Lockstep && failure.is_none();
+    if !frozen {
+        let _ = actions.send(ActionCommand {
+            seq: sequence.len() as u64 + 1,
+            kind: ActionKind::Idle as u32,
+            ..Default::default()
+        });
+    }
     watch.poll()?;
     let final_truth = watch.last_truth;
     let final_state = watch.last_state;

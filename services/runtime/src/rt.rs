@@ -47,6 +47,20 @@ impl fmt::Display for RtReport {
     }
 }
 
+/// The CPUs this process may run on.
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: cpu_set_t is plain data filled by the kernel.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return vec![0];
+        }
+        (0..libc::CPU_SETSIZE as usize)
+            .filter(|cpu| libc::CPU_ISSET(*cpu, &set))
+            .collect()
+    }
+}
+
 fn last_os_error() -> String {
     std::io::Error::last_os_error().to_string()
 }
@@ -141,6 +155,11 @@ mod tests {
         let text = report.to_string();
         assert!(text.contains("cpu 0"), "{text}");
         assert!(text.contains("timer slack"), "{text}");
+    }
+
+    #[test]
+    fn this_process_may_run_somewhere() {
+        assert!(!allowed_cpus().is_empty());
     }
 
     #[test]

@@ -1,0 +1,176 @@
+//! The walking skeleton end to end: the supervisor launches the real plant and controller
+//! processes, which talk over iceoryx2, and the block ends where the task says.
+
+use std::time::{Duration, Instant};
+
+use supervisor::run::{run, RunOptions};
+use tests::{default_task_with, processes_with, run_cli, scratch, supervisor_exe};
+
+#[test]
+fn the_default_task_pushes_the_block_to_the_goal() {
+    let dir = scratch("default");
+    let run = run_cli(&dir, None, &[]);
+    assert_eq!(run.code(), Some(0), "{}\n{}", run.stdout(), run.stderr());
+    assert!(run.number("position_error") < 0.02, "{}", run.stdout());
+    assert!(run.number("yaw_change_deg").abs() < 5.0, "{}", run.stdout());
+    // One line per phase as it happens, then the summary.
+    let out = run.stdout();
+    for phase in ["reach", "translate", "push", "disconnect"] {
+        assert!(
+            out.contains(&format!(": {phase}")),
+            "no line for {phase}:\n{out}"
+        );
+    }
+    assert!(out.contains("summary: SUCCESS"), "{out}");
+    assert_eq!(
+        run.number("missed_commands"),
+        0.0,
+        "lockstep never misses: {out}"
+    );
+}
+
+#[test]
+fn without_alignment_a_far_off_centre_push_turns_or_loses_the_block() {
+    let dir = scratch("open-loop");
+    let task = dir.join("open-loop.toml");
+    let text = default_task_with(&[
+        ("align = true", "align = false"),
+        ("start_position = [0.04,", "start_position = [0.09,"),
+    ]);
+    std::fs::write(&task, text).unwrap();
+    let run = run_cli(&dir, Some(&task), &[]);
+    assert_eq!(
+        run.code(),
+        Some(1),
+        "the task must fail:\n{}\n{}",
+        run.stdout(),
+        run.stderr()
+    );
+    let summary = run.summary.as_ref().unwrap();
+    let turned = run.number("yaw_change_deg").abs() > 20.0;
+    let lost = summary["phases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|p| p["reason"] == "object contact lost");
+    assert!(turned || lost, "{}", run.stdout());
+}
+
+#[test]
+fn with_alignment_the_same_far_off_centre_start_succeeds() {
+    let dir = scratch("closed-loop-far");
+    let task = dir.join("closed-loop.toml");
+    std::fs::write(
+        &task,
+        default_task_with(&[("start_position = [0.04,", "start_position = [-0.09,")]),
+    )
+    .unwrap();
+    let run = run_cli(&dir, Some(&task), &[]);
+    assert_eq!(run.code(), Some(0), "{}\n{}", run.stdout(), run.stderr());
+    assert!(run.number("yaw_change_deg").abs() < 5.0);
+}
+
+#[test]
+fn two_lockstep_runs_give_bit_identical_traces() {
+    let dir = scratch("determinism");
+    let a = dir.join("a.csv");
+    let b = dir.join("b.csv");
+    let first = run_cli(&dir, None, &["--trace", a.to_str().unwrap()]);
+    let second = run_cli(&dir, None, &["--trace", b.to_str().unwrap()]);
+    assert_eq!(first.code(), Some(0), "{}", first.stderr());
+    assert_eq!(second.code(), Some(0), "{}", second.stderr());
+    let a = std::fs::read(&a).unwrap();
+    let b = std::fs::read(&b).unwrap();
+    assert!(a.len() > 100_000, "trace too short: {} bytes", a.len());
+    assert!(a == b, "traces differ");
+}
+
+#[test]
+fn two_stacks_run_at_the_same_time_without_interfering() {
+    let dir = scratch("two-stacks");
+    let exe = supervisor_exe();
+    let task = shared_types::schema::default_task();
+    let stacks: Vec<_> = ["left", "right"]
+        .into_iter()
+        .map(|name| {
+            let options = RunOptions {
+                clock: runtime::ClockMode::Lockstep,
+                instance: None,
+                trace: Some(dir.join(format!("{name}.csv"))),
+                print_phases: false,
+                service_exe: Some(exe.clone()),
+                cpu: None,
+            };
+            let task = task.clone();
+            std::thread::spawn(move || run(&task, &options).expect("stack runs"))
+        })
+        .collect();
+    let summaries: Vec<_> = stacks.into_iter().map(|s| s.join().unwrap()).collect();
+    for s in &summaries {
+        assert!(s.success, "{s}");
+    }
+    assert_ne!(summaries[0].instance, summaries[1].instance);
+    // Each stack saw only its own plant: both traces are the undisturbed one.
+    let left = std::fs::read(dir.join("left.csv")).unwrap();
+    let right = std::fs::read(dir.join("right.csv")).unwrap();
+    assert!(left == right, "concurrent stacks produced different traces");
+}
+
+#[test]
+fn an_invalid_task_file_is_refused_with_file_line_and_field() {
+    let dir = scratch("bad-task");
+    let task = dir.join("bad.toml");
+    std::fs::write(&task, default_task_with(&[("mass = 2.0", "mass = -2.0")])).unwrap();
+    let run = run_cli(&dir, Some(&task), &[]);
+    assert_eq!(run.code(), Some(2));
+    let err = run.stderr();
+    assert!(err.contains("bad.toml:"), "{err}");
+    assert!(err.contains("scene.objects[0].mass"), "{err}");
+    assert!(err.contains("out of range"), "{err}");
+    let missing = run_cli(&dir, Some(&dir.join("missing.toml")), &[]);
+    assert_eq!(missing.code(), Some(2));
+    assert!(
+        missing.stderr().contains("cannot read"),
+        "{}",
+        missing.stderr()
+    );
+}
+
+#[test]
+fn ctrl_c_stops_the_run_and_reaps_every_service() {
+    let instance = format!("ctrl-c-{}", std::process::id());
+    let child = std::process::Command::new(supervisor_exe())
+        .args(["run", "--clock", "realtime", "--instance", &instance])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until both services are up.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while processes_with(&format!("--instance {instance}")).len() < 2 {
+        assert!(Instant::now() < deadline, "services never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let output = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert_eq!(output.status.code(), Some(1), "{stdout}");
+    assert!(stdout.contains("interrupted"), "{stdout}");
+    assert!(
+        processes_with(&format!("--instance {instance}")).is_empty(),
+        "services outlived the supervisor"
+    );
+}
+
+#[test]
+fn the_default_task_also_succeeds_on_the_wall_clock() {
+    let dir = scratch("realtime");
+    let run = run_cli(&dir, None, &["--clock", "realtime"]);
+    assert_eq!(run.code(), Some(0), "{}\n{}", run.stdout(), run.stderr());
+    assert!(run.number("position_error") < 0.02, "{}", run.stdout());
+    // Roughly as long on the wall as simulated (generous: this is a shared machine).
+    let ratio = run.number("speed_ratio");
+    assert!(ratio > 0.5 && ratio < 1.5, "realtime ran at {ratio}x");
+}
