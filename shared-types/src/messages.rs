@@ -376,6 +376,31 @@ pub struct ActionStatus {
     pub max_torque_z: f64,
     /// Distance the TCP travelled in the plane during the action, m.
     pub travelled: f64,
+    /// What exactly went wrong, for failures: ASCII, NUL-padded (e.g. the field that carried
+    /// a non-finite value). Read it with [`ActionStatus::detail`].
+    pub detail: [u8; 32],
+}
+
+impl ActionStatus {
+    /// The detail text (empty if none).
+    pub fn detail(&self) -> &str {
+        let end = self
+            .detail
+            .iter()
+            .position(|b| *b == 0)
+            .unwrap_or(self.detail.len());
+        std::str::from_utf8(&self.detail[..end]).unwrap_or("")
+    }
+
+    /// Set the detail text, cut to 32 bytes at a character boundary.
+    pub fn set_detail(&mut self, text: &str) {
+        self.detail = [0; 32];
+        let mut end = text.len().min(32);
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        self.detail[..end].copy_from_slice(&text.as_bytes()[..end]);
+    }
 }
 
 /// Most objects a scene may hold (ground truth carries a fixed array).
@@ -396,6 +421,38 @@ pub struct ObjectPoses {
     pub reserved: u32,
     /// World-frame poses of the objects.
     pub poses: [Pose; MAX_OBJECTS],
+}
+
+/// Health of the link between a hardware driver and the robot controller (FRI), published by
+/// the driver once per cycle.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("pushstack.LinkDiagnostics.v1")]
+pub struct LinkDiagnostics {
+    /// The `seq` of the robot state of the same cycle.
+    pub seq: u64,
+    /// Driver time, ns since the driver started.
+    pub stamp_ns: u64,
+    /// Interface state as the robot controller reports it (FRI: 1 monitor, 2 command).
+    pub state: u32,
+    /// Link quality as reported (FRI: 0 unacceptable, 1 bad, 2 ok, 3 perfect).
+    pub quality: u32,
+    /// Fraction of the last 100 packets answered in time.
+    pub answer_rate: f64,
+    /// Mean answer latency over the last 100 packets, s.
+    pub latency: f64,
+    /// Latency jitter over the last 100 packets, s.
+    pub jitter: f64,
+    /// Packets missed since the link came up.
+    pub misses: u64,
+    /// Datagrams received that failed to decode (counted and ignored).
+    pub malformed: u64,
+    /// Cycles in which the driver held still for want of a fresh twist command.
+    pub commands_missed: u64,
+    /// Why the robot controller last left command mode, as a driver-specific code (0: never).
+    pub last_fallback: u32,
+    /// Keeps the layout explicit.
+    pub reserved: u32,
 }
 
 /// Every topic name of one stack instance. Each stack picks a fresh instance name at launch so
@@ -436,6 +493,10 @@ impl Topics {
     pub fn object_poses(&self) -> String {
         self.name("object_poses")
     }
+    /// [`LinkDiagnostics`], hardware driver → all.
+    pub fn link_diagnostics(&self) -> String {
+        self.name("link_diagnostics")
+    }
     /// The event service that wakes the subscribers of `topic`.
     pub fn event_of(topic: &str) -> String {
         format!("{topic}/event")
@@ -461,8 +522,9 @@ mod tests {
         assert_eq!(size_of::<TwistCommand>(), 24 + 48 + 8);
         assert_eq!(size_of::<ActionParams>(), 14 * 8);
         assert_eq!(size_of::<ActionCommand>(), 16 + 112);
-        assert_eq!(size_of::<ActionStatus>(), 24 + 24);
+        assert_eq!(size_of::<ActionStatus>(), 24 + 24 + 32);
         assert_eq!(size_of::<ObjectPoses>(), 24 + 56 * MAX_OBJECTS);
+        assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 24 + 8);
         for align in [
             align_of::<RobotState>(),
             align_of::<TwistCommand>(),
@@ -484,6 +546,7 @@ mod tests {
                 ActionCommand::type_name(),
                 ActionStatus::type_name(),
                 ObjectPoses::type_name(),
+                LinkDiagnostics::type_name(),
             ]
         };
         for name in names {
@@ -512,6 +575,16 @@ mod tests {
         }
         assert!(EndReason::try_from(8).is_err());
         assert!(ActionOutcome::try_from(3).is_err());
+    }
+
+    #[test]
+    fn status_detail_round_trips_and_is_cut_safely() {
+        let mut s = ActionStatus::default();
+        assert_eq!(s.detail(), "");
+        s.set_detail("wrench.torque");
+        assert_eq!(s.detail(), "wrench.torque");
+        s.set_detail(&"é".repeat(40));
+        assert_eq!(s.detail(), "é".repeat(16));
     }
 
     #[test]

@@ -20,6 +20,7 @@ struct Row {
     torque: [f64; 3],
     command: [f64; 6],
     status: u32,
+    command_seq: Option<u64>,
     object: [f64; 3],
 }
 
@@ -72,6 +73,7 @@ impl Trace {
                 t.angular[2],
             ],
             status: applied.status,
+            command_seq: applied.command_seq,
             object,
         });
     }
@@ -83,7 +85,7 @@ impl Trace {
         let mut out = std::io::BufWriter::new(file);
         writeln!(
             out,
-            "cycle,tcp_x,tcp_y,tcp_z,tcp_yaw,fx,fy,fz,tx,ty,tz,cmd_vx,cmd_vy,cmd_vz,cmd_wx,cmd_wy,cmd_wz,frame_status,obj_x,obj_y,obj_yaw"
+            "cycle,tcp_x,tcp_y,tcp_z,tcp_yaw,fx,fy,fz,tx,ty,tz,cmd_vx,cmd_vy,cmd_vz,cmd_wx,cmd_wy,cmd_wz,status,command_seq,obj_x,obj_y,obj_yaw"
         )?;
         for r in &self.rows {
             write!(out, "{}", r.cycle)?;
@@ -97,6 +99,10 @@ impl Trace {
                 write!(out, ",{v}")?;
             }
             write!(out, ",{}", r.status)?;
+            match r.command_seq {
+                Some(seq) => write!(out, ",{seq}")?,
+                None => write!(out, ",-1")?,
+            }
             for v in &r.object {
                 write!(out, ",{v}")?;
             }

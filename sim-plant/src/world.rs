@@ -291,6 +291,27 @@ impl World {
         self.wrist_pose = Isometry3::from_parts(Translation3::from(translation), rotation);
         self.wrist_linear = linear;
         self.wrist_angular = angular;
+        self.advance();
+    }
+
+    /// Move the TCP to `tcp` (world frame) over one step and advance the physics: for a caller
+    /// that owns the robot's motion (an emulated arm whose kinematics place the flange).
+    pub fn step_to(&mut self, tcp: &Isometry3<f64>) {
+        let wrist = Translation3::new(0.0, 0.0, self.sensor_height) * tcp;
+        let delta = wrist.translation.vector - self.wrist_pose.translation.vector;
+        let turn = (wrist.rotation * self.wrist_pose.rotation.inverse()).scaled_axis();
+        self.wrist_linear = delta / self.dt;
+        self.wrist_angular = turn / self.dt;
+        self.wrist_pose = wrist;
+        self.advance();
+    }
+
+    /// The current TCP pose (world frame), as [`World::sense`] reports it.
+    pub fn tcp_pose(&self) -> Isometry3<f64> {
+        Translation3::new(0.0, 0.0, -self.sensor_height) * self.wrist_pose
+    }
+
+    fn advance(&mut self) {
         let target = iso_f32(&self.wrist_pose);
         if let Some(wrist) = self.bodies.get_mut(self.wrist) {
             wrist.set_next_kinematic_position(target);
@@ -336,9 +357,8 @@ impl World {
             + self.linear_damping.component_mul(&rel_linvel);
         let torque = self.angular_stiffness.component_mul(&angular_deflection)
             + self.angular_damping.component_mul(&rel_angvel);
-        let tcp = Translation3::new(0.0, 0.0, -self.sensor_height) * wrist;
         Sensed {
-            tcp,
+            tcp: self.tcp_pose(),
             tcp_linear: self.wrist_linear,
             tcp_angular: self.wrist_angular,
             force,
@@ -417,6 +437,25 @@ mod tests {
         let s = w.sense();
         assert!(s.force.y < -1.0, "{:?}", s.force);
         assert!(s.torque.z > 0.01, "{:?}", s.torque);
+    }
+
+    #[test]
+    fn stepping_to_poses_matches_stepping_by_twists() {
+        let mut by_twist = world();
+        let mut by_pose = world();
+        for _ in 0..1500 {
+            by_twist.step(Vector3::new(0.0, 0.01, -0.02), Vector3::new(0.0, 0.0, 0.05));
+            let target = by_twist.tcp_pose();
+            by_pose.step_to(&target);
+        }
+        let (a, b) = (by_twist.sense(), by_pose.sense());
+        assert!((a.tcp.translation.vector - b.tcp.translation.vector).norm() < 1e-9);
+        assert!(
+            (a.force - b.force).norm() < 1e-3,
+            "{:?} vs {:?}",
+            a.force,
+            b.force
+        );
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The supervisor of the push stack: the command line, launching the services, the action
 //! state machine with its end conditions confirmed, health watching, and the summary.
 
+pub mod health;
 pub mod launch;
 pub mod run;
 pub mod summary;

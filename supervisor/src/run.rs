@@ -8,11 +8,9 @@ use anyhow::{Context, Result};
 use runtime::ipc::{Inbox, Outbox, TopicKind};
 use runtime::{signals, ClockMode};
 use shared_types::schema::ResolvedTask;
-use shared_types::{
-    ActionCommand, ActionKind, ActionOutcome, ActionStatus, EndReason, ObjectPoses, RobotState,
-    Topics,
-};
+use shared_types::{ActionCommand, ActionKind, ActionOutcome, ActionStatus, EndReason, Topics};
 
+use crate::health::{Fault, Limits, Watch};
 use crate::launch::{fresh_instance, own_executable, run_dir, LaunchSpec, Services};
 use crate::summary::{judge_goal, PhaseRecord, Summary};
 
@@ -43,41 +41,6 @@ fn lockstep_cpu(instance: &str) -> usize {
     cpus[(hash % cpus.len() as u64) as usize]
 }
 
-/// How long the plant may publish nothing before it counts as dead. Realtime publishes every
-/// millisecond; lockstep may pause while the controller waits for an action.
-fn silence_limit(clock: ClockMode) -> Duration {
-    match clock {
-        ClockMode::Realtime => Duration::from_millis(200),
-        ClockMode::Lockstep => Duration::from_secs(10),
-    }
-}
-
-struct Watch {
-    states: Inbox<RobotState>,
-    truth: Inbox<ObjectPoses>,
-    last_state: Option<RobotState>,
-    last_truth: Option<ObjectPoses>,
-    last_change: Instant,
-}
-
-impl Watch {
-    fn poll(&mut self) -> Result<()> {
-        if let Some(state) = self.states.latest()? {
-            if self.last_state.is_none_or(|s| s.seq != state.seq) {
-                self.last_change = Instant::now();
-            }
-            self.last_state = Some(state);
-        }
-        if let Some(truth) = self.truth.latest()? {
-            self.last_truth = Some(truth);
-        }
-        Ok(())
-    }
-    fn plant_time(&self) -> f64 {
-        self.last_state.map_or(0.0, |s| s.stamp_ns as f64 * 1e-9)
-    }
-}
-
 /// Run a task to its end. `Ok(summary)` also for a failed task; `Err` only when the stack
 /// could not be brought up at all.
 pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
@@ -102,13 +65,13 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     let actions =
         Outbox::<ActionCommand>::open(&node, &topics.action_command(), TopicKind::Ordered)?;
     let reports = Inbox::<ActionStatus>::open(&node, &topics.action_status(), TopicKind::Ordered)?;
-    let mut watch = Watch {
-        states: Inbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?,
-        truth: Inbox::open(&node, &topics.object_poses(), TopicKind::Cyclic)?,
-        last_state: None,
-        last_truth: None,
-        last_change: Instant::now(),
-    };
+    let mut watch = Watch::new(
+        Inbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?,
+        Inbox::open(&node, &topics.twist_command(), TopicKind::Cyclic)?,
+        Inbox::open(&node, &topics.object_poses(), TopicKind::Cyclic)?,
+        &instance,
+        Limits::for_clock(options.clock),
+    );
 
     let exe = match &options.service_exe {
         Some(exe) => exe.clone(),
@@ -167,27 +130,28 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     next_index = next_index.max(1);
 
     'supervise: loop {
-        if signals::stop_requested() {
-            failure = Some(format!("interrupted by signal {}", signals::stop_signal()));
-            break;
-        }
-        if let Some((name, status)) = services.poll_exited() {
-            failure = Some(format!("the {name} exited unexpectedly ({status})"));
-            break;
-        }
-        watch.poll()?;
-        if watch.last_change.elapsed() > silence_limit(options.clock) {
-            failure = Some(format!(
-                "the plant published no new state for {} ms",
-                silence_limit(options.clock).as_millis()
-            ));
-            break;
-        }
-        if watch.plant_time() > task.task.timeout {
-            failure = Some(format!(
-                "task timeout of {} s (plant time) passed",
-                task.task.timeout
-            ));
+        let fault = if signals::stop_requested() {
+            Some(Fault::Interrupted {
+                signal: signals::stop_signal(),
+            })
+        } else if let Some((service, status)) = services.poll_exited() {
+            Some(Fault::Exited {
+                service,
+                status: status.to_string(),
+            })
+        } else if watch.plant_time() > task.task.timeout {
+            Some(Fault::TaskTimeout {
+                seconds: task.task.timeout,
+            })
+        } else {
+            watch.check(&["plant", "controller"])?
+        };
+        if let Some(fault) = fault {
+            // Said the moment it is seen; the safe stop follows.
+            if options.print_phases {
+                println!("[{:8.3} s] FAULT: {fault}", watch.plant_time());
+            }
+            failure = Some(fault.to_string());
             break;
         }
         while let Some(report) = reports.next()? {
@@ -231,8 +195,12 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
                     }
                     phases.push(record);
                     if !done {
+                        let detail = match report.detail() {
+                            "" => String::new(),
+                            d => format!(" (`{d}`)"),
+                        };
                         failure = Some(format!(
-                            "action {} ({name}) failed: {}",
+                            "action {} ({name}) failed: {}{detail}",
                             index + 1,
                             reason.describe()
                         ));

@@ -4,7 +4,9 @@
 use std::time::{Duration, Instant};
 
 use supervisor::run::{run, RunOptions};
-use tests::{default_task_with, processes_with, run_cli, scratch, supervisor_exe};
+mod common;
+
+use common::{default_task_with, processes_with, run_cli, scratch, supervisor_exe};
 
 #[test]
 fn the_default_task_pushes_the_block_to_the_goal() {

@@ -116,6 +116,7 @@ impl ActionRunner {
             max_force: self.max_force,
             max_torque_z: self.max_torque_z,
             travelled: self.travelled,
+            detail: [0; 32],
         }
     }
 

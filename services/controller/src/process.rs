@@ -112,11 +112,10 @@ impl Controller {
                 "invalid robot state: non-finite or malformed `{field}`; holding still"
             );
             if let Some(runner) = self.runner.take() {
-                self.ports.reports.send(runner.report(
-                    state.seq,
-                    ActionOutcome::Failed,
-                    EndReason::BadInput,
-                ))?;
+                let mut report =
+                    runner.report(state.seq, ActionOutcome::Failed, EndReason::BadInput);
+                report.set_detail(field);
+                self.ports.reports.send(report)?;
             }
             return self.send(state, Twist::default(), true);
         }

@@ -58,7 +58,12 @@ pub enum TopicKind {
     Ordered,
 }
 
+/// The deepest buffer a subscriber may ask for (see [`Inbox::open_with_buffer`]): a recorder
+/// that wakes every few milliseconds must not lose a single 1 kHz sample.
+pub const MAX_BUFFER: usize = 1024;
+
 impl TopicKind {
+    /// The buffer of an ordinary subscriber.
     fn buffer(self) -> usize {
         match self {
             TopicKind::Cyclic => 4,
@@ -104,7 +109,7 @@ fn open_pubsub<T: Debug + ZeroCopySend + 'static>(
     node.service_builder(&service_name(topic)?)
         .publish_subscribe::<T>()
         .history_size(kind.history())
-        .subscriber_max_buffer_size(kind.buffer())
+        .subscriber_max_buffer_size(MAX_BUFFER)
         .enable_safe_overflow(true)
         .max_publishers(MAX_PUBLISHERS)
         .max_subscribers(MAX_SUBSCRIBERS)
@@ -178,11 +183,22 @@ pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
-    /// Open `topic` for receiving.
+    /// Open `topic` for receiving, with the ordinary buffer of its kind.
     pub fn open(node: &Node<Service>, topic: &str, kind: TopicKind) -> Result<Self> {
+        Self::open_with_buffer(node, topic, kind, kind.buffer())
+    }
+
+    /// Open `topic` for receiving with a buffer of `buffer` samples (at most [`MAX_BUFFER`]);
+    /// for receivers that must see every sample although they wake rarely.
+    pub fn open_with_buffer(
+        node: &Node<Service>,
+        topic: &str,
+        kind: TopicKind,
+        buffer: usize,
+    ) -> Result<Self> {
         let subscriber = open_pubsub::<T>(node, topic, kind)?
             .subscriber_builder()
-            .buffer_size(kind.buffer())
+            .buffer_size(buffer.clamp(1, MAX_BUFFER))
             .create()
             .map_err(|e| anyhow!("cannot create subscriber on `{topic}`: {e:?}"))?;
         let listener = open_event(node, topic)?

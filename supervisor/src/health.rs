@@ -1,0 +1,227 @@
+//! Health watching: what the supervisor checks between action reports, and the faults it
+//! names. Nothing here is on the 1 kHz path; the plant holds still by itself long before any
+//! of these limits is reached.
+
+use std::fmt;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use runtime::ipc::{liveness, Inbox, Liveness};
+use runtime::ClockMode;
+use shared_types::{ObjectPoses, RobotState, TwistCommand};
+
+/// A reason to stop the task.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Fault {
+    /// A service process exited.
+    Exited {
+        /// Which service.
+        service: &'static str,
+        /// How, as the OS put it.
+        status: String,
+    },
+    /// iceoryx2 reports the service's node dead (its process died without cleaning up).
+    NodeDead {
+        /// Which service.
+        service: &'static str,
+    },
+    /// The plant published no new state for this long.
+    PlantSilent {
+        /// How long, ms.
+        millis: u128,
+    },
+    /// The controller's newest command answers a state this many cycles old.
+    ControllerLagging {
+        /// Cycles between the newest state and the state the newest command answers.
+        cycles: u64,
+    },
+    /// The plant rejected invalid commands (non-finite values, unknown frames).
+    CommandsRejected {
+        /// How many so far.
+        count: u64,
+    },
+    /// The task's plant-time budget is spent.
+    TaskTimeout {
+        /// s.
+        seconds: f64,
+    },
+    /// A termination signal reached the supervisor.
+    Interrupted {
+        /// The signal number.
+        signal: i32,
+    },
+}
+
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Fault::Exited { service, status } => write!(f, "the {service} exited unexpectedly ({status})"),
+            Fault::NodeDead { service } => write!(f, "the {service}'s iceoryx2 node is dead (its process died)"),
+            Fault::PlantSilent { millis } => write!(f, "the plant published no new state for {millis} ms"),
+            Fault::ControllerLagging { cycles } => {
+                write!(f, "the controller has not answered the plant for {cycles} cycles")
+            }
+            Fault::CommandsRejected { count } => write!(
+                f,
+                "the plant rejected {count} invalid twist command(s) (non-finite value or unknown frame; the plant's log names the field)"
+            ),
+            Fault::TaskTimeout { seconds } => write!(f, "task timeout of {seconds} s (plant time) passed"),
+            Fault::Interrupted { signal } => write!(f, "interrupted by signal {signal}"),
+        }
+    }
+}
+
+/// Limits of the watch, per clock mode.
+#[derive(Debug, Clone, Copy)]
+pub struct Limits {
+    /// Longest silence of the state stream.
+    pub state_silence: Duration,
+    /// Largest lag of the command stream behind the state stream, cycles.
+    pub command_lag: u64,
+    /// How often the node registry is consulted (it costs a directory listing).
+    pub liveness_period: Duration,
+}
+
+impl Limits {
+    /// Defaults: realtime publishes every millisecond, so 200 ms of silence or 20 cycles of
+    /// lag are faults; a lockstep plant may stand still while the controller waits for an
+    /// action, and only falls behind at all when the controller stopped answering.
+    pub fn for_clock(clock: ClockMode) -> Self {
+        match clock {
+            ClockMode::Realtime => Self {
+                state_silence: Duration::from_millis(200),
+                command_lag: 20,
+                liveness_period: Duration::from_millis(100),
+            },
+            ClockMode::Lockstep => Self {
+                state_silence: Duration::from_secs(10),
+                command_lag: 20,
+                liveness_period: Duration::from_millis(100),
+            },
+        }
+    }
+}
+
+/// The streams the supervisor watches and what it saw last.
+pub struct Watch {
+    states: Inbox<RobotState>,
+    commands: Inbox<TwistCommand>,
+    truth: Inbox<ObjectPoses>,
+    instance: String,
+    limits: Limits,
+    /// The newest state.
+    pub last_state: Option<RobotState>,
+    /// The newest ground truth.
+    pub last_truth: Option<ObjectPoses>,
+    last_command: Option<TwistCommand>,
+    last_change: Instant,
+    last_liveness: Instant,
+}
+
+impl Watch {
+    /// Watch the given streams of `instance`.
+    pub fn new(
+        states: Inbox<RobotState>,
+        commands: Inbox<TwistCommand>,
+        truth: Inbox<ObjectPoses>,
+        instance: &str,
+        limits: Limits,
+    ) -> Self {
+        Self {
+            states,
+            commands,
+            truth,
+            instance: instance.to_string(),
+            limits,
+            last_state: None,
+            last_truth: None,
+            last_command: None,
+            last_change: Instant::now(),
+            last_liveness: Instant::now(),
+        }
+    }
+
+    /// Read the newest samples.
+    pub fn poll(&mut self) -> Result<()> {
+        if let Some(state) = self.states.latest()? {
+            if self.last_state.is_none_or(|s| s.seq != state.seq) {
+                self.last_change = Instant::now();
+            }
+            self.last_state = Some(state);
+        }
+        if let Some(command) = self.commands.latest()? {
+            self.last_command = Some(command);
+        }
+        if let Some(truth) = self.truth.latest()? {
+            self.last_truth = Some(truth);
+        }
+        Ok(())
+    }
+
+    /// Plant time of the newest state, s.
+    pub fn plant_time(&self) -> f64 {
+        self.last_state.map_or(0.0, |s| s.stamp_ns as f64 * 1e-9)
+    }
+
+    /// Check the streams (and, now and then, the node registry). `services` are the names
+    /// whose nodes must be alive.
+    pub fn check(&mut self, services: &[&'static str]) -> Result<Option<Fault>> {
+        self.poll()?;
+        let silence = self.last_change.elapsed();
+        if silence > self.limits.state_silence {
+            return Ok(Some(Fault::PlantSilent {
+                millis: silence.as_millis(),
+            }));
+        }
+        if let (Some(state), Some(command)) = (self.last_state, self.last_command) {
+            let lag = state.seq.saturating_sub(command.answers_state);
+            if lag > self.limits.command_lag {
+                return Ok(Some(Fault::ControllerLagging { cycles: lag }));
+            }
+            if state.commands_rejected > 0 {
+                return Ok(Some(Fault::CommandsRejected {
+                    count: state.commands_rejected,
+                }));
+            }
+        }
+        if self.last_liveness.elapsed() >= self.limits.liveness_period {
+            self.last_liveness = Instant::now();
+            for service in services {
+                if liveness(service, &self.instance)? == Liveness::Dead {
+                    return Ok(Some(Fault::NodeDead { service }));
+                }
+            }
+        }
+        Ok(None)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn faults_name_the_service_and_the_cause() {
+        let f = Fault::Exited {
+            service: "controller",
+            status: "signal: 9 (SIGKILL)".into(),
+        };
+        assert_eq!(
+            f.to_string(),
+            "the controller exited unexpectedly (signal: 9 (SIGKILL))"
+        );
+        assert!(Fault::ControllerLagging { cycles: 25 }
+            .to_string()
+            .contains("25 cycles"));
+        assert!(Fault::NodeDead { service: "plant" }
+            .to_string()
+            .contains("plant"));
+    }
+
+    #[test]
+    fn realtime_limits_are_tighter_than_lockstep() {
+        let rt = Limits::for_clock(ClockMode::Realtime);
+        let ls = Limits::for_clock(ClockMode::Lockstep);
+        assert!(rt.state_silence < ls.state_silence);
+    }
+}
