@@ -162,6 +162,7 @@ pub fn run(task: &ResolvedTask, options: &ControllerOptions) -> Result<()> {
     let mut last_seq: Option<u64> = None;
     let mut last_state_at = Instant::now();
     let mut reported_silence = false;
+    let mut skipped: u64 = 0;
     while !signals::stop_requested() {
         let state = controller.ports.states.latest()?;
         let Some(state) = state.filter(|s| last_seq.is_none_or(|last| s.seq > last)) else {
@@ -176,6 +177,10 @@ pub fn run(task: &ResolvedTask, options: &ControllerOptions) -> Result<()> {
             }
             continue;
         };
+        // States are answered newest first; older ones are never acted on, skipped ones counted.
+        if let Some(last) = last_seq {
+            skipped += state.seq - last - 1;
+        }
         last_seq = Some(state.seq);
         last_state_at = Instant::now();
         reported_silence = false;
@@ -188,6 +193,7 @@ pub fn run(task: &ResolvedTask, options: &ControllerOptions) -> Result<()> {
     tracing::info!(
         commands = controller.command_seq,
         clamped = controller.clamped,
+        skipped_states = skipped,
         "controller stopped"
     );
     Ok(())

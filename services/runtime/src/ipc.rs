@@ -60,7 +60,7 @@ pub enum TopicKind {
 
 /// The deepest buffer a subscriber may ask for (see [`Inbox::open_with_buffer`]): a recorder
 /// that wakes every few milliseconds must not lose a single 1 kHz sample.
-pub const MAX_BUFFER: usize = 1024;
+pub const MAX_BUFFER: usize = 256;
 
 impl TopicKind {
     /// The buffer of an ordinary subscriber.
@@ -80,7 +80,7 @@ impl TopicKind {
 
 // Headroom for restarted processes, the recorder and test probes.
 const MAX_PUBLISHERS: usize = 4;
-const MAX_SUBSCRIBERS: usize = 16;
+const MAX_SUBSCRIBERS: usize = 8;
 const MAX_NODES: usize = 32;
 
 fn service_name(name: &str) -> Result<ServiceName> {
