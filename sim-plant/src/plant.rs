@@ -160,7 +160,8 @@ pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> 
     };
     let mut cycle: u64 = 0;
     let mut reported_rejection = false;
-    let mut reported_stale = false;
+    let mut was_stale = false;
+    let mut last_stale_report: Option<Instant> = None;
     tracing::info!(
         instance = %options.instance,
         clock = options.clock.name(),
@@ -227,14 +228,21 @@ pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> 
                 tracing::error!("rejected a twist command ({why}); holding still");
             }
         }
-        if last.status & status::COMMAND_STALE != 0 {
-            if !reported_stale {
-                reported_stale = true;
-                tracing::warn!(cycle, "no fresh twist command; holding still");
-            }
-        } else {
-            reported_stale = false;
+        // Say when holding starts, at most once a second (a loaded machine may make the
+        // controller late now and then; every held cycle is counted in the state anyway).
+        let stale = last.status & status::COMMAND_STALE != 0;
+        if stale
+            && !was_stale
+            && last_stale_report.is_none_or(|t: Instant| t.elapsed() >= Duration::from_secs(1))
+        {
+            last_stale_report = Some(Instant::now());
+            tracing::warn!(
+                cycle,
+                missed = gate.missed,
+                "no fresh twist command; holding still"
+            );
         }
+        was_stale = stale;
         let (linear, angular) = world_twist(&last, &sensed.tcp.rotation);
         world.step(linear, angular);
         if let Some(trace) = trace.as_mut() {

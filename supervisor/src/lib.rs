@@ -5,6 +5,7 @@ pub mod health;
 pub mod launch;
 pub mod run;
 pub mod summary;
+pub mod terminal;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -54,6 +55,12 @@ pub enum Command {
         /// Lockstep: run both services on this CPU (default: picked per instance).
         #[arg(long)]
         cpu: Option<usize>,
+        /// Print only the summary.
+        #[arg(long, conflicts_with = "json")]
+        quiet: bool,
+        /// Print only the summary, as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Print the default task file.
     DefaultTask,
@@ -81,6 +88,8 @@ pub fn main_with(cli: Cli) -> ExitCode {
             trace,
             summary,
             cpu,
+            quiet,
+            json,
         } => {
             runtime::logging::init("supervisor");
             runtime::signals::install();
@@ -98,13 +107,23 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 clock,
                 instance,
                 trace,
-                print_phases: true,
+                verbosity: if json {
+                    terminal::Verbosity::Json
+                } else if quiet {
+                    terminal::Verbosity::Quiet
+                } else {
+                    terminal::Verbosity::Normal
+                },
                 service_exe: None,
                 cpu,
             };
             match run::run(&task, &options) {
                 Ok(result) => {
-                    println!("{result}");
+                    if json {
+                        println!("{}", serde_json::to_string(&result).unwrap_or_default());
+                    } else {
+                        println!("{result}");
+                    }
                     if let Some(path) = summary {
                         let json = serde_json::to_string_pretty(&result).unwrap_or_default();
                         if let Err(e) = std::fs::write(&path, json) {

@@ -13,6 +13,7 @@ use shared_types::{ActionCommand, ActionKind, ActionOutcome, ActionStatus, EndRe
 use crate::health::{Fault, Limits, Watch};
 use crate::launch::{fresh_instance, own_executable, run_dir, LaunchSpec, Services};
 use crate::summary::{judge_goal, PhaseRecord, Summary};
+use crate::terminal::{Reporter, Verbosity};
 
 /// Options of one run.
 #[derive(Debug, Clone)]
@@ -23,8 +24,8 @@ pub struct RunOptions {
     pub instance: Option<String>,
     /// Plant trace (CSV) path.
     pub trace: Option<PathBuf>,
-    /// Print phase lines as they happen.
-    pub print_phases: bool,
+    /// What to print while running.
+    pub verbosity: Verbosity,
     /// The executable providing the `plant` and `controller` services (default: this one).
     pub service_exe: Option<PathBuf>,
     /// Lockstep: the CPU both services share (default: picked from the instance name).
@@ -110,13 +111,18 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     }
     services.launch("plant", &spec, &plant_extra)?;
     services.launch("controller", &spec, &controller_extra)?;
-    if options.print_phases {
-        println!(
-            "task: {} ({} clock, instance {instance})",
-            task.task.name,
-            options.clock.name()
-        );
-    }
+    let mut reporter = Reporter::new(options.verbosity);
+    reporter.line(&format!(
+        "task: {} ({} clock, instance {instance})",
+        task.task.name,
+        options.clock.name()
+    ));
+    let goal_index = task
+        .scene()
+        .objects
+        .iter()
+        .position(|o| o.name == task.task.goal.object)
+        .unwrap_or(0);
 
     let sequence = &task.task.actions;
     let mut next_index = 0usize;
@@ -148,9 +154,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         };
         if let Some(fault) = fault {
             // Said the moment it is seen; the safe stop follows.
-            if options.print_phases {
-                println!("[{:8.3} s] FAULT: {fault}", watch.plant_time());
-            }
+            reporter.line(&format!("[{:8.3} s] FAULT: {fault}", watch.plant_time()));
             failure = Some(fault.to_string());
             break;
         }
@@ -168,13 +172,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
             match outcome {
                 Ok(ActionOutcome::Started) => {
                     started_at = Some(at);
-                    if options.print_phases {
-                        println!(
-                            "[{at:8.3} s] phase {}/{}: {name}",
-                            index + 1,
-                            sequence.len()
-                        );
-                    }
+                    reporter.phase_started(at, index, sequence.len(), name);
                 }
                 Ok(ended) => {
                     let done = ended == ActionOutcome::Done;
@@ -187,12 +185,10 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
                         max_force: report.max_force,
                         max_torque_z: report.max_torque_z,
                     };
-                    if options.print_phases {
-                        println!(
-                            "[{at:8.3} s]   {name} {}: {} (max |F| {:.2} N, max |tau_z| {:.3} N·m, moved {:.3} m)",
-                            record.outcome, record.reason, report.max_force, report.max_torque_z, report.travelled
-                        );
-                    }
+                    reporter.line(&format!(
+                        "[{at:8.3} s]   {name} {}: {} (max |F| {:.2} N, max |tau_z| {:.3} N·m, moved {:.3} m)",
+                        record.outcome, record.reason, report.max_force, report.max_torque_z, report.travelled
+                    ));
                     phases.push(record);
                     if !done {
                         let detail = match report.detail() {
@@ -217,6 +213,11 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
                 Err(e) => tracing::warn!("ignoring a malformed action report: {e}"),
             }
         }
+        reporter.status(
+            watch.last_state.as_ref(),
+            watch.last_truth.as_ref(),
+            Some((task.task.goal.position, goal_index)),
+        );
         reports.wait(Duration::from_millis(5))?;
         actions.refresh()?;
     }
@@ -233,6 +234,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
             ..Default::default()
         });
     }
+    reporter.finish();
     watch.poll()?;
     let final_truth = watch.last_truth;
     let final_state = watch.last_state;
@@ -242,12 +244,6 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     }
     let wall_s = wall_start.elapsed().as_secs_f64();
 
-    let goal_index = task
-        .scene()
-        .objects
-        .iter()
-        .position(|o| o.name == task.task.goal.object)
-        .unwrap_or(0);
     let final_pose = final_truth
         .filter(|t| (t.count as usize) > goal_index)
         .map(|t| t.poses[goal_index]);

@@ -11,7 +11,9 @@ fn files_in(dir: &str) -> Vec<(String, u32)> {
     let mut found = Vec::new();
     let mut stack = vec![std::path::PathBuf::from(dir)];
     while let Some(path) = stack.pop() {
-        let Ok(entries) = std::fs::read_dir(&path) else { continue };
+        let Ok(entries) = std::fs::read_dir(&path) else {
+            continue;
+        };
         for entry in entries.flatten() {
             let Ok(meta) = entry.metadata() else { continue };
             let name = entry.path().display().to_string();
@@ -27,9 +29,13 @@ fn files_in(dir: &str) -> Vec<(String, u32)> {
 #[test]
 fn shared_memory_of_a_running_stack_is_private_to_its_user() {
     let mut run = LiveRun::start("permissions", &["--clock", "realtime"]);
-    run.wait_for_line("phase 2/4", Duration::from_secs(30)).expect("stack running");
+    run.wait_for_line("phase 2/4", Duration::from_secs(30))
+        .expect("stack running");
     let mut checked = 0;
-    for (name, mode) in files_in("/dev/shm").into_iter().chain(files_in("/tmp/iceoryx2")) {
+    for (name, mode) in files_in("/dev/shm")
+        .into_iter()
+        .chain(files_in("/tmp/iceoryx2"))
+    {
         let base = name.rsplit('/').next().unwrap_or("");
         if !base.starts_with("iox2_") || base.ends_with(".global_mgmt") {
             // The one global management file is iceoryx2's own, shared by every user on
@@ -37,7 +43,11 @@ fn shared_memory_of_a_running_stack_is_private_to_its_user() {
             continue;
         }
         checked += 1;
-        assert_eq!(mode & 0o022, 0, "{name} is writable by group or others ({mode:o})");
+        assert_eq!(
+            mode & 0o022,
+            0,
+            "{name} is writable by group or others ({mode:o})"
+        );
     }
     assert!(checked > 10, "only {checked} iceoryx2 files found");
     common::signal(run.child.id() as i32, libc::SIGTERM);

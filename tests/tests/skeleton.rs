@@ -99,7 +99,7 @@ fn two_stacks_run_at_the_same_time_without_interfering() {
                 clock: runtime::ClockMode::Lockstep,
                 instance: None,
                 trace: Some(dir.join(format!("{name}.csv"))),
-                print_phases: false,
+                verbosity: supervisor::terminal::Verbosity::Silent,
                 service_exe: Some(exe.clone()),
                 cpu: None,
             };
@@ -164,6 +164,21 @@ fn ctrl_c_stops_the_run_and_reaps_every_service() {
         processes_with(&format!("--instance {instance}")).is_empty(),
         "services outlived the supervisor"
     );
+}
+
+#[test]
+fn scripts_get_the_summary_alone_as_json_or_quietly() {
+    let dir = scratch("json");
+    let json = run_cli(&dir, None, &["--json"]);
+    assert_eq!(json.code(), Some(0), "{}", json.stderr());
+    let out = json.stdout();
+    assert_eq!(out.lines().count(), 1, "{out}");
+    let parsed: serde_json::Value = serde_json::from_str(&out).expect("stdout is JSON");
+    assert_eq!(parsed["success"], true);
+    let quiet = run_cli(&dir, None, &["--quiet"]);
+    let out = quiet.stdout();
+    assert!(out.starts_with("summary: SUCCESS"), "{out}");
+    assert!(!out.contains("phase"), "{out}");
 }
 
 #[test]
