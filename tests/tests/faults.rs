@@ -45,6 +45,9 @@ fn kill_controller_during_push(clock: &str, delay: Duration) -> Duration {
     assert!(no_services_left(&instance), "services left running");
     let rows = read_trace(&trace);
     let (moving, held) = cycles_to_hold(&rows).expect("trace has commands");
+    eprintln!(
+        "{clock}: plant holding {moving} cycle(s) after the controller's last command arrived"
+    );
     assert!(
         moving <= 3,
         "plant moved {moving} cycles after the last command"
