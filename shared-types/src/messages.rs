@@ -176,6 +176,10 @@ pub enum ActionKind {
     Push = 3,
     /// Lift off until all contact is released and the height is gained.
     Disconnect = 4,
+    /// Move straight up by a height, whatever is touched.
+    Raise = 5,
+    /// Turn about the vertical axis by an angle.
+    Reorient = 6,
 }
 
 impl ActionKind {
@@ -187,6 +191,8 @@ impl ActionKind {
             ActionKind::Translate => "translate",
             ActionKind::Push => "push",
             ActionKind::Disconnect => "disconnect",
+            ActionKind::Raise => "raise",
+            ActionKind::Reorient => "reorient",
         }
     }
 }
@@ -200,6 +206,8 @@ impl TryFrom<u32> for ActionKind {
             2 => ActionKind::Translate,
             3 => ActionKind::Push,
             4 => ActionKind::Disconnect,
+            5 => ActionKind::Raise,
+            6 => ActionKind::Reorient,
             _ => {
                 return Err(UnknownCode {
                     what: "action",
@@ -214,6 +222,13 @@ impl TryFrom<u32> for ActionKind {
 pub mod action_flags {
     /// Apply the torque-based alignment law `v_along = -k tau_z` during a push.
     pub const ALIGN: u32 = 1 << 0;
+    /// Curved-gripper emulation, open loop: `omega_z = A sin(2 pi f t)` during a push.
+    pub const OSCILLATE: u32 = 1 << 1;
+    /// Curved-gripper emulation, closed loop: `omega_z = k_z tau_z` during a push.
+    pub const YAW_FEEDBACK: u32 = 1 << 2;
+    /// Drag instead of push: advance at the set speed while the z admittance presses down on
+    /// top of the object (the clamped point push); contact means the pressing force.
+    pub const DRAG: u32 = 1 << 3;
 }
 
 /// Parameters of one action. Each kind reads the fields it needs (see the task schema).
@@ -249,6 +264,13 @@ pub struct ActionParams {
     /// Alignment deadband as a lever arm: `|tau_z| <= align_deadband * |F_y|` commands no
     /// alignment, m.
     pub align_deadband: f64,
+    /// Curved-gripper emulation: amplitude A of the open-loop `omega_z`, and the limit of the
+    /// closed loop's, rad/s.
+    pub yaw_amplitude: f64,
+    /// Curved-gripper emulation, open loop: frequency f, Hz.
+    pub yaw_frequency: f64,
+    /// Curved-gripper emulation, closed loop: gain k_z, (rad/s)/(N·m).
+    pub yaw_gain: f64,
     /// Plant time after which the action fails, s.
     pub timeout: f64,
 }
@@ -317,6 +339,10 @@ pub enum EndReason {
     Timeout = 6,
     /// The state input went stale or carried invalid values.
     BadInput = 7,
+    /// The height was gained.
+    HeightReached = 8,
+    /// The turn was completed.
+    AngleReached = 9,
 }
 
 impl EndReason {
@@ -331,6 +357,8 @@ impl EndReason {
             EndReason::ContactLost => "object contact lost",
             EndReason::Timeout => "timeout",
             EndReason::BadInput => "invalid or stale state input",
+            EndReason::HeightReached => "height reached",
+            EndReason::AngleReached => "angle reached",
         }
     }
 }
@@ -347,6 +375,8 @@ impl TryFrom<u32> for EndReason {
             5 => EndReason::ContactLost,
             6 => EndReason::Timeout,
             7 => EndReason::BadInput,
+            8 => EndReason::HeightReached,
+            9 => EndReason::AngleReached,
             _ => {
                 return Err(UnknownCode {
                     what: "end reason",
@@ -520,8 +550,8 @@ mod tests {
         assert_eq!(offset_of!(RobotState, wrench), 120);
         assert_eq!(offset_of!(RobotState, wrench_frame), 168);
         assert_eq!(size_of::<TwistCommand>(), 24 + 48 + 8);
-        assert_eq!(size_of::<ActionParams>(), 14 * 8);
-        assert_eq!(size_of::<ActionCommand>(), 16 + 112);
+        assert_eq!(size_of::<ActionParams>(), 17 * 8);
+        assert_eq!(size_of::<ActionCommand>(), 16 + 136);
         assert_eq!(size_of::<ActionStatus>(), 24 + 24 + 32);
         assert_eq!(size_of::<ObjectPoses>(), 24 + 56 * MAX_OBJECTS);
         assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 24 + 8);
@@ -563,6 +593,8 @@ mod tests {
             ActionKind::Translate,
             ActionKind::Push,
             ActionKind::Disconnect,
+            ActionKind::Raise,
+            ActionKind::Reorient,
         ] {
             assert_eq!(ActionKind::try_from(kind as u32), Ok(kind));
         }
@@ -570,10 +602,10 @@ mod tests {
         assert_eq!(Frame::try_from(1), Ok(Frame::Tool));
         let err = Frame::try_from(7).unwrap_err();
         assert_eq!(err.to_string(), "unknown frame code 7");
-        for code in 0..8 {
+        for code in 0..10 {
             assert_eq!(EndReason::try_from(code).map(|r| r as u32), Ok(code));
         }
-        assert!(EndReason::try_from(8).is_err());
+        assert!(EndReason::try_from(10).is_err());
         assert!(ActionOutcome::try_from(3).is_err());
     }
 

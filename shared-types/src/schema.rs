@@ -353,6 +353,24 @@ pub enum Action {
         /// How long contact may stay lost before the push fails, s.
         #[serde(default = "d_lost_time")]
         lost_time: f64,
+        /// `push` (admittance against the object's face) or `drag` (the clamped point push:
+        /// advance at `max_speed` while pressing down on top of the object with
+        /// `support_force`).
+        #[serde(default)]
+        mode: PushMode,
+        /// Curved-gripper emulation: `none`, `oscillate` (open loop, `omega_z = A sin(2 pi f
+        /// t)`) or `torque` (closed loop, `omega_z = k_z tau_z`).
+        #[serde(default)]
+        yaw: YawMode,
+        /// A of the oscillation, rad/s; also the largest yaw rate of the closed loop.
+        #[serde(default = "d_yaw_amplitude")]
+        yaw_amplitude: f64,
+        /// f of the oscillation, Hz (the default makes it `0.2 sin t`).
+        #[serde(default = "d_yaw_frequency")]
+        yaw_frequency: f64,
+        /// k_z of the closed loop, (rad/s)/(N·m).
+        #[serde(default = "d_yaw_gain")]
+        yaw_gain: f64,
         /// s.
         #[serde(default = "d_push_timeout")]
         timeout: f64,
@@ -372,8 +390,67 @@ pub enum Action {
         #[serde(default = "d_action_timeout")]
         timeout: f64,
     },
+    /// Move straight up by a height.
+    Raise {
+        /// m/s.
+        #[serde(default = "d_reach_speed")]
+        speed: f64,
+        /// m.
+        height: f64,
+        /// s.
+        #[serde(default = "d_action_timeout")]
+        timeout: f64,
+    },
+    /// Turn the tool about the vertical axis by an angle (positive: counter-clockwise seen
+    /// from above).
+    Reorient {
+        /// rad/s.
+        #[serde(default = "d_turn_speed")]
+        angular_speed: f64,
+        /// Degrees.
+        angle_deg: f64,
+        /// s.
+        #[serde(default = "d_action_timeout")]
+        timeout: f64,
+    },
 }
 
+/// How a push moves along the push direction.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PushMode {
+    /// Admittance against the object's face.
+    #[default]
+    Push,
+    /// Advance at a set speed while pressing down on top of the object.
+    Drag,
+}
+
+/// Curved-gripper emulation during a push.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum YawMode {
+    /// No yaw motion.
+    #[default]
+    None,
+    /// Open loop: `omega_z = A sin(2 pi f t)`.
+    Oscillate,
+    /// Closed loop: `omega_z = k_z tau_z`.
+    Torque,
+}
+
+fn d_yaw_amplitude() -> f64 {
+    0.2
+}
+fn d_yaw_frequency() -> f64 {
+    1.0 / (2.0 * std::f64::consts::PI)
+}
+fn d_yaw_gain() -> f64 {
+    2.0
+}
+fn d_turn_speed() -> f64 {
+    0.2
+}
 fn d_reach_speed() -> f64 {
     0.02
 }
@@ -443,6 +520,8 @@ impl Action {
             Action::Translate { .. } => "translate",
             Action::Push { .. } => "push",
             Action::Disconnect { .. } => "disconnect",
+            Action::Raise { .. } => "raise",
+            Action::Reorient { .. } => "reorient",
         }
     }
 }
@@ -498,10 +577,24 @@ impl Action {
                 support_damping,
                 lost_force,
                 lost_time,
+                mode,
+                yaw,
+                yaw_amplitude,
+                yaw_frequency,
+                yaw_gain,
                 timeout,
             } => (
                 ActionKind::Push,
-                if align { action_flags::ALIGN } else { 0 },
+                (if align { action_flags::ALIGN } else { 0 })
+                    | match mode {
+                        PushMode::Push => 0,
+                        PushMode::Drag => action_flags::DRAG,
+                    }
+                    | match yaw {
+                        YawMode::None => 0,
+                        YawMode::Oscillate => action_flags::OSCILLATE,
+                        YawMode::Torque => action_flags::YAW_FEEDBACK,
+                    },
                 ActionParams {
                     speed: max_speed,
                     distance,
@@ -515,6 +608,37 @@ impl Action {
                     align_deadband,
                     lost_force,
                     lost_time,
+                    yaw_amplitude,
+                    yaw_frequency,
+                    yaw_gain,
+                    timeout,
+                    ..Default::default()
+                },
+            ),
+            Action::Raise {
+                speed,
+                height,
+                timeout,
+            } => (
+                ActionKind::Raise,
+                0,
+                ActionParams {
+                    speed,
+                    distance: height,
+                    timeout,
+                    ..Default::default()
+                },
+            ),
+            Action::Reorient {
+                angular_speed,
+                angle_deg,
+                timeout,
+            } => (
+                ActionKind::Reorient,
+                0,
+                ActionParams {
+                    speed: angular_speed,
+                    distance: angle_deg.to_radians(),
                     timeout,
                     ..Default::default()
                 },
@@ -942,8 +1066,23 @@ fn validate_task(task: &Task) -> Result<(), Issue> {
                 support_damping,
                 lost_force,
                 lost_time,
+                mode: _,
+                yaw: _,
+                yaw_amplitude,
+                yaw_frequency,
+                yaw_gain,
                 timeout,
             } => {
+                let wmax = l.max_angular_speed;
+                check_range(
+                    *yaw_amplitude,
+                    0.0,
+                    wmax,
+                    q("yaw_amplitude"),
+                    "rad/s (limits.max_angular_speed)",
+                )?;
+                check_range(*yaw_frequency, 0.0, 10.0, q("yaw_frequency"), "Hz")?;
+                check_range(*yaw_gain, 0.0, 100.0, q("yaw_gain"), "(rad/s)/(N·m)")?;
                 check_positive(*distance, 5.0, q("distance"), "m")?;
                 check_positive(*push_force, 200.0, q("push_force"), "N")?;
                 check_positive(*push_damping, 1e5, q("push_damping"), "N·s/m")?;
@@ -967,6 +1106,29 @@ fn validate_task(task: &Task) -> Result<(), Issue> {
                 check_positive(*speed, vmax, q("speed"), speed_unit)?;
                 check_positive(*height, 2.0, q("height"), "m")?;
                 check_positive(*release_force, 100.0, q("release_force"), "N")?;
+                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
+            }
+            Action::Raise {
+                speed,
+                height,
+                timeout,
+            } => {
+                check_positive(*speed, vmax, q("speed"), speed_unit)?;
+                check_positive(*height, 2.0, q("height"), "m")?;
+                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
+            }
+            Action::Reorient {
+                angular_speed,
+                angle_deg,
+                timeout,
+            } => {
+                check_positive(
+                    *angular_speed,
+                    l.max_angular_speed,
+                    q("angular_speed"),
+                    "rad/s (limits.max_angular_speed)",
+                )?;
+                check_range(*angle_deg, -360.0, 360.0, q("angle_deg"), "°")?;
                 check_positive(*timeout, 3600.0, q("timeout"), "s")?;
             }
         }

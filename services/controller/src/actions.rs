@@ -9,7 +9,7 @@ use shared_types::{
     RobotState, Twist, UnknownCode,
 };
 
-use crate::laws::{admittance, alignment, regulated_push_speed};
+use crate::laws::{admittance, alignment, oscillation, regulated_push_speed, yaw_feedback};
 
 /// What one action does with one state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,6 +27,22 @@ struct Start {
     position: Vector3<f64>,
     /// The push direction (tool y) in the world at the start, projected on the table plane.
     push_direction: Vector3<f64>,
+    /// Yaw of the tool about world z at the start, rad.
+    yaw: f64,
+}
+
+fn yaw_of(rotation: &UnitQuaternion<f64>) -> f64 {
+    rotation.euler_angles().2
+}
+
+/// Wrap an angle to (-pi, pi].
+fn wrap_angle(angle: f64) -> f64 {
+    let a = angle.rem_euclid(std::f64::consts::TAU);
+    if a > std::f64::consts::PI {
+        a - std::f64::consts::TAU
+    } else {
+        a
+    }
 }
 
 /// One action in progress.
@@ -131,6 +147,7 @@ impl ActionRunner {
                 stamp_ns: state.stamp_ns,
                 position,
                 push_direction: push.try_normalize(1e-9).unwrap_or_else(Vector3::y),
+                yaw: yaw_of(&rotation),
             }
         });
         let force = Vector3::from(state.wrench.force);
@@ -165,7 +182,11 @@ impl ActionRunner {
                 if moved.dot(&start.push_direction) >= p.distance {
                     return Step::End(ActionOutcome::Done, EndReason::DistanceReached);
                 }
-                if -force.y < p.lost_force {
+                let flags = self.command.flags;
+                let dragging = flags & action_flags::DRAG != 0;
+                // A push feels the object against its face; a drag feels it under the tool.
+                let contact = if dragging { force.z } else { -force.y };
+                if contact < p.lost_force {
                     let since = *self.lost_since_ns.get_or_insert(state.stamp_ns);
                     if (state.stamp_ns - since) as f64 * 1e-9 >= p.lost_time {
                         return Step::End(ActionOutcome::Failed, EndReason::ContactLost);
@@ -173,21 +194,45 @@ impl ActionRunner {
                 } else {
                     self.lost_since_ns = None;
                 }
-                // The contact's lever arm about the tool centre, |tau_z / F_y|: what the torque
-                // says about the offset, independent of how hard the object resists.
-                let lever = torque_z / (-force.y).max(p.lost_force);
-                let aligning = self.command.flags & action_flags::ALIGN != 0;
-                let speed_limit = if aligning {
-                    regulated_push_speed(p.speed, lever, p.regulation_lever)
+                if dragging {
+                    twist.linear[1] = p.speed;
                 } else {
-                    p.speed
-                };
-                twist.linear[1] = admittance(force.y, -p.push_force, p.push_damping, speed_limit);
-                if aligning {
-                    let band = p.align_deadband * (-force.y).max(0.0);
-                    twist.linear[0] = alignment(torque_z, p.align_gain, band, p.align_speed_limit);
+                    // The contact's lever arm about the tool centre, |tau_z / F_y|: what the
+                    // torque says about the offset, independent of how hard the object resists.
+                    let lever = torque_z / (-force.y).max(p.lost_force);
+                    let aligning = flags & action_flags::ALIGN != 0;
+                    let speed_limit = if aligning {
+                        regulated_push_speed(p.speed, lever, p.regulation_lever)
+                    } else {
+                        p.speed
+                    };
+                    twist.linear[1] =
+                        admittance(force.y, -p.push_force, p.push_damping, speed_limit);
+                    if aligning {
+                        let band = p.align_deadband * (-force.y).max(0.0);
+                        twist.linear[0] =
+                            alignment(torque_z, p.align_gain, band, p.align_speed_limit);
+                    }
+                }
+                if flags & action_flags::OSCILLATE != 0 {
+                    twist.angular[2] = oscillation(p.yaw_amplitude, p.yaw_frequency, elapsed);
+                } else if flags & action_flags::YAW_FEEDBACK != 0 {
+                    twist.angular[2] = yaw_feedback(torque_z, p.yaw_gain, p.yaw_amplitude);
                 }
                 twist.linear[2] = admittance(force.z, p.support_force, p.support_damping, p.speed);
+            }
+            ActionKind::Raise => {
+                if position.z - start.position.z >= p.distance {
+                    return Step::End(ActionOutcome::Done, EndReason::HeightReached);
+                }
+                twist.linear[2] = p.speed;
+            }
+            ActionKind::Reorient => {
+                let turned = wrap_angle(yaw_of(&rotation) - start.yaw);
+                if turned.abs() >= p.distance.abs() {
+                    return Step::End(ActionOutcome::Done, EndReason::AngleReached);
+                }
+                twist.angular[2] = p.speed.copysign(p.distance);
             }
             ActionKind::Disconnect => {
                 let risen = position.z - start.position.z;
@@ -250,6 +295,9 @@ mod tests {
             lost_time: 0.5,
             regulation_lever: 0.0,
             align_deadband: 0.0,
+            yaw_amplitude: 0.2,
+            yaw_frequency: 1.0 / std::f64::consts::TAU,
+            yaw_gain: 2.0,
             timeout: 10.0,
         }
     }
@@ -344,6 +392,76 @@ mod tests {
         assert_eq!(
             r.step(&state(3, [0.0, 0.0, 0.1], [0.0; 3], 0.0)),
             Step::End(ActionOutcome::Done, EndReason::ContactReleased)
+        );
+    }
+
+    #[test]
+    fn drag_advances_at_speed_and_holds_the_pressing_force() {
+        let mut p = params();
+        p.support_force = 5.0;
+        let mut r = runner(ActionKind::Push, p, action_flags::DRAG);
+        // Pressing 3 N on top of the object: keep advancing, press harder.
+        let Step::Move(t) = r.step(&state(0, [0.0; 3], [0.0, 2.0, 3.0], 0.0)) else {
+            panic!()
+        };
+        assert_eq!(t.linear[1], 0.02);
+        assert!(t.linear[2] < 0.0);
+        // Nothing under the tool for longer than lost_time: the point slipped off.
+        r.step(&state(1, [0.0; 3], [0.0, 0.0, 0.0], 0.0));
+        assert_eq!(
+            r.step(&state(700, [0.0; 3], [0.0, 0.0, 0.0], 0.0)),
+            Step::End(ActionOutcome::Failed, EndReason::ContactLost)
+        );
+    }
+
+    #[test]
+    fn push_oscillates_open_loop_or_turns_by_torque() {
+        let s0 = state(0, [0.0; 3], [0.0, -5.0, 2.0], -0.1);
+        let mut open = runner(ActionKind::Push, params(), action_flags::OSCILLATE);
+        open.step(&s0);
+        let quarter = (std::f64::consts::FRAC_PI_2 * 1000.0) as u64;
+        let Step::Move(t) = open.step(&state(quarter, [0.0; 3], [0.0, -5.0, 2.0], -0.1)) else {
+            panic!()
+        };
+        assert!((t.angular[2] - 0.2).abs() < 1e-3, "{:?}", t.angular);
+        let mut closed = runner(ActionKind::Push, params(), action_flags::YAW_FEEDBACK);
+        let Step::Move(t) = closed.step(&s0) else {
+            panic!()
+        };
+        assert!((t.angular[2] - 0.2).abs() < 1e-12, "{:?}", t.angular);
+    }
+
+    #[test]
+    fn raise_ends_at_height() {
+        let mut p = params();
+        p.distance = 0.05;
+        let mut r = runner(ActionKind::Raise, p, 0);
+        let Step::Move(t) = r.step(&state(0, [0.0; 3], [0.0, -5.0, 3.0], 0.0)) else {
+            panic!()
+        };
+        assert_eq!(t.linear[2], 0.02);
+        assert_eq!(
+            r.step(&state(1, [0.0, 0.0, 0.05], [0.0, -5.0, 3.0], 0.0)),
+            Step::End(ActionOutcome::Done, EndReason::HeightReached)
+        );
+    }
+
+    #[test]
+    fn reorient_turns_by_the_angle_in_its_direction() {
+        let mut p = params();
+        p.speed = 0.2;
+        p.distance = -0.5;
+        let mut r = runner(ActionKind::Reorient, p, 0);
+        let Step::Move(t) = r.step(&state(0, [0.0; 3], [0.0; 3], 0.0)) else {
+            panic!()
+        };
+        assert_eq!(t.angular[2], -0.2);
+        let mut turned = state(1, [0.0; 3], [0.0; 3], 0.0);
+        let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -0.5);
+        turned.tcp_pose.orientation = [q.i, q.j, q.k, q.w];
+        assert_eq!(
+            r.step(&turned),
+            Step::End(ActionOutcome::Done, EndReason::AngleReached)
         );
     }
 

@@ -45,6 +45,22 @@ pub fn regulated_push_speed(max_speed: f64, lever: f64, lever_stop: f64) -> f64 
     }
 }
 
+/// Curved-gripper emulation, open loop (paper, sec. 2.3 and 3.4): a timed oscillation about
+/// the vertical axis, `omega_z = A sin(2 pi f t)` (the paper's `0.2 sin t` is A = 0.2 rad/s,
+/// f = 1/(2 pi) Hz). It sweeps objects from either end of a line pusher toward its centre.
+pub fn oscillation(amplitude: f64, frequency: f64, t: f64) -> f64 {
+    amplitude * (std::f64::consts::TAU * frequency * t).sin()
+}
+
+/// Curved-gripper emulation, closed loop (the paper's eq. 5, `omega_z = k_z tau_z`): the
+/// torque of an off-centre contact turns the tool so that the end where the object sits
+/// advances, as a curved pusher's raised ends would. In this stack's tool frame an object at
+/// +x reads `tau_z < 0` and needs `omega_z > 0`, so the law reads `omega_z = -k_z tau_z` here;
+/// the paper writes it in its sensor's frame. Limited to `±limit`.
+pub fn yaw_feedback(torque_z: f64, gain: f64, limit: f64) -> f64 {
+    (-gain * torque_z).clamp(-limit, limit)
+}
+
 /// Clamp a 3-vector component-wise to ±limit; returns whether anything was clamped.
 pub fn clamp3(v: &mut [f64; 3], limit: f64) -> bool {
     let mut clamped = false;
@@ -112,6 +128,24 @@ mod tests {
         assert!(regulated_push_speed(0.04, 0.015, 0.02) < regulated_push_speed(0.04, 0.005, 0.02));
         assert_eq!(regulated_push_speed(0.04, 0.5, 0.02), 0.0);
         assert_eq!(regulated_push_speed(0.04, 0.5, 0.0), 0.04);
+    }
+
+    #[test]
+    fn the_open_loop_oscillation_is_the_papers_0_2_sin_t() {
+        let f = 1.0 / std::f64::consts::TAU;
+        for t in [0.0, 0.5, 1.0, 2.0, 4.0] {
+            assert!((oscillation(0.2, f, t) - 0.2 * f64::sin(t)).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn yaw_feedback_advances_the_end_where_the_object_sits() {
+        // Object at +x: F_y < 0, tau_z = x_c F_y < 0; the +x end advances when omega_z > 0.
+        let tau = 0.05 * -4.0;
+        assert!(yaw_feedback(tau, 2.0, 1.0) > 0.0);
+        assert!(yaw_feedback(-tau, 2.0, 1.0) < 0.0);
+        assert_eq!(yaw_feedback(0.0, 2.0, 1.0), 0.0);
+        assert_eq!(yaw_feedback(-10.0, 2.0, 0.5), 0.5);
     }
 
     #[test]
