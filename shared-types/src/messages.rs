@@ -271,6 +271,9 @@ pub struct ActionParams {
     pub yaw_frequency: f64,
     /// Curved-gripper emulation, closed loop: gain k_z, (rad/s)/(N·m).
     pub yaw_gain: f64,
+    /// Sensor calibration at the start of the action, s (0: none). Reach zeroes all six
+    /// offsets in free air; translate zeroes the torque about z while pressing on the support.
+    pub calibration_time: f64,
     /// Plant time after which the action fails, s.
     pub timeout: f64,
 }
@@ -550,8 +553,8 @@ mod tests {
         assert_eq!(offset_of!(RobotState, wrench), 120);
         assert_eq!(offset_of!(RobotState, wrench_frame), 168);
         assert_eq!(size_of::<TwistCommand>(), 24 + 48 + 8);
-        assert_eq!(size_of::<ActionParams>(), 17 * 8);
-        assert_eq!(size_of::<ActionCommand>(), 16 + 136);
+        assert_eq!(size_of::<ActionParams>(), 18 * 8);
+        assert_eq!(size_of::<ActionCommand>(), 16 + 144);
         assert_eq!(size_of::<ActionStatus>(), 24 + 24 + 32);
         assert_eq!(size_of::<ObjectPoses>(), 24 + 56 * MAX_OBJECTS);
         assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 24 + 8);

@@ -160,6 +160,23 @@ pub struct Sensor {
     pub angular_damping: [f64; 3],
     /// Height of the sensor origin above the TCP, m.
     pub height_above_tcp: f64,
+    /// Imperfections of the measurement, as a real F/T sensor has them (all zero: ideal).
+    pub errors: SensorErrors,
+}
+
+/// Measurement errors of the simulated F/T sensor, per wrench component
+/// (Fx, Fy, Fz in N; Tx, Ty, Tz in N·m).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorErrors {
+    /// Constant offset.
+    pub bias: [f64; 6],
+    /// Offset growth per second (temperature drift).
+    pub drift: [f64; 6],
+    /// Standard deviation of white Gaussian noise.
+    pub noise: [f64; 6],
+    /// Seed of the noise, so that lockstep runs stay reproducible.
+    pub seed: u64,
 }
 
 impl Default for Sensor {
@@ -170,6 +187,7 @@ impl Default for Sensor {
             linear_damping: [200.0, 200.0, 60.0],
             angular_damping: [0.5, 0.5, 0.5],
             height_above_tcp: 0.05,
+            errors: SensorErrors::default(),
         }
     }
 }
@@ -289,6 +307,10 @@ pub enum Action {
         /// Upward force that counts as support contact, N.
         #[serde(default = "d_contact_force")]
         contact_force: f64,
+        /// Before descending, hold still in free air for this long and zero the sensor's
+        /// offsets (all six components), s (0: no calibration).
+        #[serde(default = "d_calibration_time")]
+        calibrate: f64,
         /// s.
         #[serde(default = "d_action_timeout")]
         timeout: f64,
@@ -307,6 +329,10 @@ pub enum Action {
         /// N·s/m.
         #[serde(default = "d_support_damping")]
         support_damping: f64,
+        /// Before sliding, press on the support for this long and zero the torque about z
+        /// (the support alone exerts none), s (0: no calibration).
+        #[serde(default = "d_calibration_time")]
+        calibrate: f64,
         /// s.
         #[serde(default = "d_action_timeout")]
         timeout: f64,
@@ -439,6 +465,9 @@ pub enum YawMode {
     Torque,
 }
 
+fn d_calibration_time() -> f64 {
+    0.2
+}
 fn d_yaw_amplitude() -> f64 {
     0.2
 }
@@ -534,6 +563,7 @@ impl Action {
             Action::Reach {
                 speed,
                 contact_force,
+                calibrate,
                 timeout,
             } => (
                 ActionKind::Reach,
@@ -541,6 +571,7 @@ impl Action {
                 ActionParams {
                     speed,
                     end_force: contact_force,
+                    calibration_time: calibrate,
                     timeout,
                     ..Default::default()
                 },
@@ -550,6 +581,7 @@ impl Action {
                 contact_force,
                 support_force,
                 support_damping,
+                calibrate,
                 timeout,
             } => (
                 ActionKind::Translate,
@@ -559,6 +591,7 @@ impl Action {
                     end_force: contact_force,
                     support_force,
                     support_damping,
+                    calibration_time: calibrate,
                     timeout,
                     ..Default::default()
                 },
@@ -931,6 +964,22 @@ fn validate_scene(scene: &Scene, prefix: &str) -> Result<(), Issue> {
     }
     let se = &scene.sensor;
     for (values, name, hi) in [
+        (se.errors.bias, "errors.bias", 100.0),
+        (se.errors.drift, "errors.drift", 10.0),
+        (se.errors.noise, "errors.noise", 10.0),
+    ] {
+        for v in values {
+            check_range(v, -hi, hi, p(&format!("sensor.{name}")), "")?;
+        }
+    }
+    for v in se.errors.noise {
+        check(
+            v >= 0.0,
+            p("sensor.errors.noise"),
+            format!("{v}: a standard deviation cannot be negative"),
+        )?;
+    }
+    for (values, name, hi) in [
         (se.linear_stiffness, "linear_stiffness", 1e7),
         (se.angular_stiffness, "angular_stiffness", 1e5),
         (se.linear_damping, "linear_damping", 1e5),
@@ -1033,8 +1082,10 @@ fn validate_task(task: &Task) -> Result<(), Issue> {
             Action::Reach {
                 speed,
                 contact_force,
+                calibrate,
                 timeout,
             } => {
+                check_range(*calibrate, 0.0, 10.0, q("calibrate"), "s")?;
                 check_positive(*speed, vmax, q("speed"), speed_unit)?;
                 check_positive(*contact_force, 100.0, q("contact_force"), "N")?;
                 check_positive(*timeout, 3600.0, q("timeout"), "s")?;
@@ -1044,8 +1095,10 @@ fn validate_task(task: &Task) -> Result<(), Issue> {
                 contact_force,
                 support_force,
                 support_damping,
+                calibrate,
                 timeout,
             } => {
+                check_range(*calibrate, 0.0, 10.0, q("calibrate"), "s")?;
                 check_positive(*speed, vmax, q("speed"), speed_unit)?;
                 check_positive(*contact_force, 100.0, q("contact_force"), "N")?;
                 check_range(*support_force, 0.0, 50.0, q("support_force"), "N")?;

@@ -2,6 +2,7 @@
 //! sensor, and the plant process loop that publishes robot state and applies twist commands.
 
 pub mod plant;
+pub mod sensor;
 pub mod trace;
 pub mod world;
 

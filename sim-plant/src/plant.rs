@@ -21,6 +21,7 @@ use shared_types::{
     status, Frame, ObjectPoses, Pose, RobotState, Topics, Twist, TwistCommand, Wrench, MAX_OBJECTS,
 };
 
+use crate::sensor::SensorModel;
 use crate::trace::Trace;
 use crate::world::{Sensed, World};
 
@@ -140,6 +141,7 @@ pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> 
     let scene = task.scene();
     let limits = &task.task.limits;
     let mut world = World::new(scene);
+    let mut sensor = SensorModel::new(&scene.sensor.errors);
     let mut gate = CommandGate::new(GateLimits {
         stale_cycles: limits.stale_command_cycles as u64,
         max_linear: limits.max_linear_speed,
@@ -171,8 +173,10 @@ pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> 
     );
 
     let exit = loop {
-        let sensed = world.sense();
         let stamp_ns = cycle * dt_ns;
+        let mut sensed = world.sense();
+        (sensed.force, sensed.torque) =
+            sensor.measure(sensed.force, sensed.torque, stamp_ns as f64 * 1e-9);
         states.send(robot_state(cycle, stamp_ns, &sensed, &gate, &last))?;
         let mut poses = ObjectPoses {
             seq: cycle,

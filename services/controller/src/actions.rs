@@ -45,6 +45,17 @@ fn wrap_angle(angle: f64) -> f64 {
     }
 }
 
+/// Consecutive states a contact condition must hold before it ends an action: one noisy
+/// sample must not end a reach.
+pub const CONTACT_CONFIRM: u32 = 3;
+
+/// Sums of the wrench over a calibration window.
+#[derive(Debug, Clone, Default)]
+struct Window {
+    sum: [f64; 6],
+    samples: u32,
+}
+
 /// One action in progress.
 #[derive(Debug, Clone)]
 pub struct ActionRunner {
@@ -52,6 +63,9 @@ pub struct ActionRunner {
     kind: ActionKind,
     start: Option<Start>,
     lost_since_ns: Option<u64>,
+    confirmed: u32,
+    window: Option<Window>,
+    calibration: Option<[f64; 6]>,
     max_force: f64,
     max_torque_z: f64,
     travelled: f64,
@@ -101,10 +115,66 @@ impl ActionRunner {
             command,
             start: None,
             lost_since_ns: None,
+            confirmed: 0,
+            window: (command.params.calibration_time > 0.0).then(Window::default),
+            calibration: None,
             max_force: 0.0,
             max_torque_z: 0.0,
             travelled: 0.0,
         })
+    }
+
+    /// The sensor offsets measured by this action's calibration, once (to be subtracted from
+    /// every later measurement).
+    pub fn take_calibration(&mut self) -> Option<[f64; 6]> {
+        self.calibration.take()
+    }
+
+    /// Whether a contact condition has now held for [`CONTACT_CONFIRM`] states in a row.
+    fn confirm(&mut self, holds: bool) -> bool {
+        self.confirmed = if holds { self.confirmed + 1 } else { 0 };
+        self.confirmed >= CONTACT_CONFIRM
+    }
+
+    /// During the calibration window at the start of a reach or translate: accumulate and hold
+    /// still (a translate keeps pressing on the support). Returns the twist while the window
+    /// lasts, None once it is over.
+    fn calibrate(&mut self, state: &RobotState, elapsed: f64) -> Option<Twist> {
+        let p = self.command.params;
+        let window = self.window.as_mut()?;
+        let w = &state.wrench;
+        let values = [
+            w.force[0],
+            w.force[1],
+            w.force[2],
+            w.torque[0],
+            w.torque[1],
+            w.torque[2],
+        ];
+        if elapsed < p.calibration_time {
+            for (sum, v) in window.sum.iter_mut().zip(values) {
+                *sum += v;
+            }
+            window.samples += 1;
+            let mut twist = Twist::default();
+            if self.kind == ActionKind::Translate {
+                twist.linear[2] =
+                    admittance(w.force[2], p.support_force, p.support_damping, p.speed);
+            }
+            return Some(twist);
+        }
+        let window = self.window.take()?;
+        if window.samples > 0 {
+            let n = window.samples as f64;
+            let mut offsets = window.sum.map(|s| s / n);
+            if self.kind == ActionKind::Translate {
+                // On the support only the torque about z is known to be zero: the support
+                // pushes up and rubs, so the forces stay as measured.
+                offsets = [0.0, 0.0, 0.0, 0.0, 0.0, offsets[5]];
+            }
+            self.calibration = Some(offsets);
+        }
+        None
     }
 
     /// The action's kind.
@@ -157,22 +227,27 @@ impl ActionRunner {
         let moved = position - start.position;
         self.travelled = (moved.x * moved.x + moved.y * moved.y).sqrt();
         let elapsed = state.stamp_ns.saturating_sub(start.stamp_ns) as f64 * 1e-9;
-        let p = &self.command.params;
+        let p = self.command.params;
         if self.kind != ActionKind::Idle && elapsed >= p.timeout {
             return Step::End(ActionOutcome::Failed, EndReason::Timeout);
         }
 
+        if matches!(self.kind, ActionKind::Reach | ActionKind::Translate) {
+            if let Some(twist) = self.calibrate(state, elapsed) {
+                return Step::Move(twist);
+            }
+        }
         let mut twist = Twist::default();
         match self.kind {
             ActionKind::Idle => {}
             ActionKind::Reach => {
-                if force.z >= p.end_force {
+                if self.confirm(force.z >= p.end_force) {
                     return Step::End(ActionOutcome::Done, EndReason::SupportContact);
                 }
                 twist.linear[2] = -p.speed;
             }
             ActionKind::Translate => {
-                if -force.y >= p.end_force {
+                if self.confirm(-force.y >= p.end_force) {
                     return Step::End(ActionOutcome::Done, EndReason::ObjectContact);
                 }
                 twist.linear[1] = p.speed;
@@ -298,6 +373,7 @@ mod tests {
             yaw_amplitude: 0.2,
             yaw_frequency: 1.0 / std::f64::consts::TAU,
             yaw_gain: 2.0,
+            calibration_time: 0.0,
             timeout: 10.0,
         }
     }
@@ -309,8 +385,25 @@ mod tests {
             panic!()
         };
         assert_eq!(t.linear, [0.0, 0.0, -0.02]);
-        assert_eq!(
+        // One sample over the threshold is not yet contact; three in a row are.
+        assert!(matches!(
             r.step(&state(1, [0.0; 3], [0.0, 0.0, 2.5], 0.0)),
+            Step::Move(_)
+        ));
+        assert!(matches!(
+            r.step(&state(2, [0.0; 3], [0.0, 0.0, 0.5], 0.0)),
+            Step::Move(_)
+        ));
+        assert!(matches!(
+            r.step(&state(3, [0.0; 3], [0.0, 0.0, 2.5], 0.0)),
+            Step::Move(_)
+        ));
+        assert!(matches!(
+            r.step(&state(4, [0.0; 3], [0.0, 0.0, 2.5], 0.0)),
+            Step::Move(_)
+        ));
+        assert_eq!(
+            r.step(&state(5, [0.0; 3], [0.0, 0.0, 2.5], 0.0)),
             Step::End(ActionOutcome::Done, EndReason::SupportContact)
         );
     }
@@ -322,8 +415,10 @@ mod tests {
             panic!()
         };
         assert_eq!(t.linear[1], 0.02);
+        r.step(&state(1, [0.0; 3], [0.0, -3.0, 2.0], 0.0));
+        r.step(&state(2, [0.0; 3], [0.0, -3.0, 2.0], 0.0));
         assert_eq!(
-            r.step(&state(1, [0.0; 3], [0.0, -3.0, 2.0], 0.0)),
+            r.step(&state(3, [0.0; 3], [0.0, -3.0, 2.0], 0.0)),
             Step::End(ActionOutcome::Done, EndReason::ObjectContact)
         );
     }
@@ -463,6 +558,53 @@ mod tests {
             r.step(&turned),
             Step::End(ActionOutcome::Done, EndReason::AngleReached)
         );
+    }
+
+    #[test]
+    fn reach_calibrates_all_offsets_in_free_air_before_descending() {
+        let mut p = params();
+        p.calibration_time = 0.1;
+        let mut r = runner(ActionKind::Reach, p, 0);
+        let biased = |seq| {
+            let mut s = state(seq, [0.0; 3], [0.3, -0.2, 1.0], 0.05);
+            s.wrench.torque[0] = 0.01;
+            s
+        };
+        for seq in 0..100 {
+            assert_eq!(
+                r.step(&biased(seq)),
+                Step::Move(Twist::default()),
+                "holds still"
+            );
+        }
+        assert!(r.take_calibration().is_none(), "not before the window ends");
+        let Step::Move(t) = r.step(&biased(100)) else {
+            panic!()
+        };
+        assert_eq!(t.linear[2], -0.02, "then descends");
+        let offsets = r.take_calibration().expect("offsets measured");
+        let expected = [0.3, -0.2, 1.0, 0.01, 0.0, 0.05];
+        for (o, e) in offsets.iter().zip(expected) {
+            assert!((o - e).abs() < 1e-12, "{offsets:?}");
+        }
+        assert!(r.take_calibration().is_none(), "taken once");
+    }
+
+    #[test]
+    fn translate_zeroes_only_the_torque_about_z_on_the_support() {
+        let mut p = params();
+        p.calibration_time = 0.05;
+        let mut r = runner(ActionKind::Translate, p, 0);
+        for seq in 0..50 {
+            let Step::Move(t) = r.step(&state(seq, [0.0; 3], [0.2, 0.4, 2.0], 0.03)) else {
+                panic!()
+            };
+            assert_eq!(t.linear[1], 0.0, "no sliding while calibrating");
+        }
+        r.step(&state(50, [0.0; 3], [0.2, 0.4, 2.0], 0.03));
+        let offsets = r.take_calibration().unwrap();
+        assert_eq!(&offsets[..5], &[0.0; 5]);
+        assert!((offsets[5] - 0.03).abs() < 1e-12);
     }
 
     #[test]

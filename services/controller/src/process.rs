@@ -38,8 +38,33 @@ struct Ports {
     reports: Outbox<ActionStatus>,
 }
 
+/// Sensor offsets found by calibration, subtracted from every measured wrench. They belong to
+/// the sensor, not to an action, so they outlive the action that measured them.
+#[derive(Debug, Default)]
+struct Calibration {
+    offsets: [f64; 6],
+}
+
+impl Calibration {
+    fn apply(&self, state: &RobotState) -> RobotState {
+        let mut s = *state;
+        for i in 0..3 {
+            s.wrench.force[i] -= self.offsets[i];
+            s.wrench.torque[i] -= self.offsets[i + 3];
+        }
+        s
+    }
+
+    fn add(&mut self, offsets: &[f64; 6]) {
+        for (o, d) in self.offsets.iter_mut().zip(offsets) {
+            *o += d;
+        }
+    }
+}
+
 struct Controller {
     ports: Ports,
+    calibration: Calibration,
     max_linear: f64,
     max_angular: f64,
     runner: Option<ActionRunner>,
@@ -128,7 +153,13 @@ impl Controller {
                 }
                 return self.send(state, Twist::default(), true);
             };
-            match runner.step(state) {
+            let corrected = self.calibration.apply(state);
+            let step = runner.step(&corrected);
+            if let Some(offsets) = runner.take_calibration() {
+                self.calibration.add(&offsets);
+                tracing::info!(seq = state.seq, offsets = ?self.calibration.offsets, "sensor calibrated");
+            }
+            match step {
                 Step::Move(twist) => return self.send(state, twist, false),
                 Step::End(outcome, reason) => {
                     let report = runner.report(state.seq, outcome, reason);
@@ -152,6 +183,7 @@ pub fn run(task: &ResolvedTask, options: &ControllerOptions) -> Result<()> {
     };
     let mut controller = Controller {
         ports,
+        calibration: Calibration::default(),
         max_linear: task.task.limits.max_linear_speed,
         max_angular: task.task.limits.max_angular_speed,
         runner: None,
