@@ -116,6 +116,31 @@ fn collider(shape: &Shape) -> ColliderBuilder {
     }
 }
 
+/// Give a body its colliders, the mass split over the shapes by volume. Of two touching
+/// surfaces the lower friction coefficient governs (a low-friction pusher face stays slippery
+/// on any object).
+fn attach_shapes(
+    bodies: &mut RigidBodySet,
+    colliders: &mut ColliderSet,
+    body: RigidBodyHandle,
+    shapes: &[Shape],
+    mass: f64,
+    friction: f64,
+) {
+    let total_volume: f64 = shapes.iter().map(volume).sum();
+    for shape in shapes {
+        colliders.insert_with_parent(
+            collider(shape)
+                .mass((mass * volume(shape) / total_volume) as f32)
+                .friction(friction as f32)
+                .friction_combine_rule(CoefficientCombineRule::Min)
+                .build(),
+            body,
+            bodies,
+        );
+    }
+}
+
 impl World {
     /// Build the world of a validated scene.
     pub fn new(scene: &Scene) -> Self {
@@ -160,19 +185,14 @@ impl World {
                     .can_sleep(false)
                     .build(),
             );
-            let total_volume: f64 = object.shapes.iter().map(volume).sum();
-            for shape in &object.shapes {
-                let mass = object.mass * volume(shape) / total_volume;
-                colliders.insert_with_parent(
-                    collider(shape)
-                        .mass(mass as f32)
-                        .friction(object.friction as f32)
-                        .friction_combine_rule(CoefficientCombineRule::Min)
-                        .build(),
-                    handle,
-                    &mut bodies,
-                );
-            }
+            attach_shapes(
+                &mut bodies,
+                &mut colliders,
+                handle,
+                &object.shapes,
+                object.mass,
+                object.friction,
+            );
             objects.push(handle);
         }
 
@@ -189,19 +209,14 @@ impl World {
                 .can_sleep(false)
                 .build(),
         );
-        let total_volume: f64 = ee.shapes.iter().map(volume).sum();
-        for shape in &ee.shapes {
-            let mass = ee.mass * volume(shape) / total_volume;
-            colliders.insert_with_parent(
-                collider(shape)
-                    .mass(mass as f32)
-                    .friction(ee.friction as f32)
-                    .friction_combine_rule(CoefficientCombineRule::Min)
-                    .build(),
-                tool,
-                &mut bodies,
-            );
-        }
+        attach_shapes(
+            &mut bodies,
+            &mut colliders,
+            tool,
+            &ee.shapes,
+            ee.mass,
+            ee.friction,
+        );
         let wrist = bodies.insert(
             RigidBodyBuilder::kinematic_position_based()
                 .pose(iso_f32(&wrist_pose))
