@@ -61,17 +61,6 @@ pub fn yaw_feedback(torque_z: f64, gain: f64, limit: f64) -> f64 {
     (-gain * torque_z).clamp(-limit, limit)
 }
 
-/// Clamp a 3-vector component-wise to ±limit; returns whether anything was clamped.
-pub fn clamp3(v: &mut [f64; 3], limit: f64) -> bool {
-    let mut clamped = false;
-    for x in v.iter_mut() {
-        let c = x.clamp(-limit, limit);
-        clamped |= c != *x;
-        *x = c;
-    }
-    clamped
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -146,13 +135,5 @@ mod tests {
         assert!(yaw_feedback(-tau, 2.0, 1.0) < 0.0);
         assert_eq!(yaw_feedback(0.0, 2.0, 1.0), 0.0);
         assert_eq!(yaw_feedback(-10.0, 2.0, 0.5), 0.5);
-    }
-
-    #[test]
-    fn clamp3_reports_clamping() {
-        let mut v = [0.5, -0.01, -2.0];
-        assert!(clamp3(&mut v, 0.1));
-        assert_eq!(v, [0.1, -0.01, -0.1]);
-        assert!(!clamp3(&mut v, 0.1));
     }
 }

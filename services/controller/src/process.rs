@@ -9,6 +9,7 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Result};
+use runtime::gate::clamp_components;
 use runtime::ipc::{Inbox, Outbox, TopicKind};
 use runtime::{signals, ClockMode};
 use shared_types::schema::ResolvedTask;
@@ -18,7 +19,6 @@ use shared_types::{
 };
 
 use crate::actions::{validate_state, ActionRunner, Step};
-use crate::laws::clamp3;
 
 /// How the controller runs.
 #[derive(Debug, Clone)]
@@ -74,8 +74,8 @@ struct Controller {
 
 impl Controller {
     fn send(&mut self, state: &RobotState, mut twist: Twist, hold: bool) -> Result<()> {
-        let clamped = clamp3(&mut twist.linear, self.max_linear)
-            | clamp3(&mut twist.angular, self.max_angular);
+        let clamped = clamp_components(&mut twist.linear, self.max_linear)
+            | clamp_components(&mut twist.angular, self.max_angular);
         if clamped {
             self.clamped += 1;
         }

@@ -83,8 +83,10 @@ fn check_finite(twist: &Twist) -> Result<(), Rejection> {
     Ok(())
 }
 
-/// Clamp each component to ±limit; returns whether anything changed.
-fn clamp_components(values: &mut [f64; 3], limit: f64) -> bool {
+/// Clamp each component to ±limit; returns whether anything changed. Shared with the
+/// controller, which clamps before sending, so that both ends agree on what "over the limit"
+/// means.
+pub fn clamp_components(values: &mut [f64; 3], limit: f64) -> bool {
     let mut changed = false;
     for v in values.iter_mut() {
         let c = v.clamp(-limit, limit);
@@ -242,6 +244,14 @@ mod tests {
         c.twist.linear[0] = f64::INFINITY;
         g.admit(Some(&c), 5);
         assert_eq!(g.rejected, 2);
+    }
+
+    #[test]
+    fn clamp_components_reports_clamping() {
+        let mut v = [0.5, -0.01, -2.0];
+        assert!(clamp_components(&mut v, 0.1));
+        assert_eq!(v, [0.1, -0.01, -0.1]);
+        assert!(!clamp_components(&mut v, 0.1));
     }
 
     #[test]
