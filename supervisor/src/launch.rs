@@ -51,26 +51,39 @@ impl Services {
         spec: &LaunchSpec,
         extra: &[String],
     ) -> Result<()> {
-        let exe = spec.exe;
-        let mut command = Command::new(exe);
+        let mut args: Vec<String> = vec![
+            "--task".into(),
+            spec.task_file.display().to_string(),
+            "--clock".into(),
+            spec.clock.name().into(),
+        ];
+        args.extend_from_slice(extra);
+        self.launch_with(name, spec, &args)
+    }
+
+    /// Start `name` with only the instance and the parent pid, plus `args`: for services that
+    /// need no task (the recorder).
+    pub fn launch_with(
+        &mut self,
+        name: &'static str,
+        spec: &LaunchSpec,
+        args: &[String],
+    ) -> Result<()> {
+        let mut command = Command::new(spec.exe);
         command
             .arg(name)
             .arg("--instance")
             .arg(spec.instance)
-            .arg("--task")
-            .arg(spec.task_file)
-            .arg("--clock")
-            .arg(spec.clock.name())
             .arg("--parent-pid")
             .arg(std::process::id().to_string())
-            .args(extra);
+            .args(args);
         // Services log warnings and errors unless the user asks for more.
         if std::env::var_os("RUST_LOG").is_none() {
             command.env("RUST_LOG", "warn");
         }
         let child = command
             .spawn()
-            .with_context(|| format!("cannot start the {name} ({})", exe.display()))?;
+            .with_context(|| format!("cannot start the {name} ({})", spec.exe.display()))?;
         tracing::debug!(name, pid = child.id(), "launched");
         self.list.push(Service {
             name,

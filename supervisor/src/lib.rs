@@ -55,12 +55,35 @@ pub enum Command {
         /// Lockstep: run both services on this CPU (default: picked per instance).
         #[arg(long)]
         cpu: Option<usize>,
+        /// Record every topic to an MCAP file (default: run-<instance>.mcap here).
+        #[arg(long, num_args = 0..=1, default_missing_value = "")]
+        record: Option<PathBuf>,
         /// Print only the summary.
         #[arg(long, conflicts_with = "json")]
         quiet: bool,
         /// Print only the summary, as JSON.
         #[arg(long)]
         json: bool,
+    },
+    /// Draw the figures of a recorded run (PNG): commanded velocities and measured wrench by
+    /// phase, and a top view of the paths.
+    Plot {
+        /// The MCAP recording.
+        run: PathBuf,
+        /// Where to write the figures (default: next to the recording).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The task of the run, to mark the goal in the top view.
+        #[arg(long)]
+        task: Option<PathBuf>,
+    },
+    /// Export a recorded run as CSV files, one per topic.
+    Csv {
+        /// The MCAP recording.
+        run: PathBuf,
+        /// Where to write the files (default: next to the recording).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Print the default task file.
     DefaultTask,
@@ -70,6 +93,30 @@ pub enum Command {
     /// (internal) The controller service.
     #[command(hide = true)]
     Controller(controller::ControllerArgs),
+    /// (internal) The recorder service.
+    #[command(hide = true)]
+    Recorder(recorder::RecorderArgs),
+}
+
+/// The folder of a file (the current one for a bare name).
+fn beside(file: &std::path::Path) -> PathBuf {
+    match file.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+fn plot(
+    run: &std::path::Path,
+    out: Option<PathBuf>,
+    task: Option<PathBuf>,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let recording = recorder::read_run(run)?;
+    let options = match task {
+        Some(path) => plots::PlotOptions::for_task(&load_task_file(&path)?),
+        None => plots::PlotOptions::default(),
+    };
+    plots::plot_run_with(&recording, &out.unwrap_or_else(|| beside(run)), &options)
 }
 
 /// Run the command line.
@@ -77,6 +124,34 @@ pub fn main_with(cli: Cli) -> ExitCode {
     match cli.command {
         Command::Plant(args) => runtime::service::exit_code(sim_plant::main_with(args)),
         Command::Controller(args) => runtime::service::exit_code(controller::main_with(args)),
+        Command::Recorder(args) => runtime::service::exit_code(recorder::main_with(args)),
+        Command::Plot { run, out, task } => match plot(&run, out, task) {
+            Ok(files) => {
+                for file in files {
+                    println!("{}", file.display());
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                ExitCode::from(EXIT_BAD_INPUT)
+            }
+        },
+        Command::Csv { run, out } => {
+            let dir = out.unwrap_or_else(|| beside(&run));
+            match recorder::read_run(&run).and_then(|r| recorder::export_csv(&r, &dir)) {
+                Ok(files) => {
+                    for file in files {
+                        println!("{}", file.display());
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::from(EXIT_BAD_INPUT)
+                }
+            }
+        }
         Command::DefaultTask => {
             print!("{}", shared_types::schema::DEFAULT_TASK_TOML);
             ExitCode::SUCCESS
@@ -88,6 +163,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
             trace,
             summary,
             cpu,
+            record,
             quiet,
             json,
         } => {
@@ -116,7 +192,16 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 },
                 service_exe: None,
                 cpu,
+                record: None,
             };
+            let mut options = options;
+            options.record = record.map(|path| {
+                if path.as_os_str().is_empty() {
+                    PathBuf::from("run.mcap")
+                } else {
+                    path
+                }
+            });
             match run::run(&task, &options) {
                 Ok(result) => {
                     if json {

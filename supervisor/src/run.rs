@@ -30,6 +30,21 @@ pub struct RunOptions {
     pub service_exe: Option<PathBuf>,
     /// Lockstep: the CPU both services share (default: picked from the instance name).
     pub cpu: Option<usize>,
+    /// Record every topic to this MCAP file.
+    pub record: Option<PathBuf>,
+}
+
+/// A CPU other than the one the lockstep services were given (`--cpu N` in their
+/// arguments), if the machine has one.
+fn recorder_cpu(service_args: &[String]) -> Option<usize> {
+    let taken: usize = service_args
+        .iter()
+        .position(|a| a == "--cpu")
+        .and_then(|i| service_args.get(i + 1))
+        .and_then(|c| c.parse().ok())?;
+    runtime::rt::allowed_cpus()
+        .into_iter()
+        .find(|c| *c != taken)
 }
 
 /// The CPU for a lockstep instance: one of the allowed CPUs, picked by the instance name so
@@ -107,6 +122,18 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
             for extra in [&mut plant_extra, &mut controller_extra] {
                 extra.extend(["--cpu".to_string(), cpu.to_string()]);
             }
+        }
+    }
+    if let Some(path) = &options.record {
+        // The recorder subscribes first, so that it sees the very first state. In lockstep it
+        // stays off the services' CPU.
+        let mut args = vec!["--out".to_string(), path.display().to_string()];
+        if let Some(cpu) = recorder_cpu(&plant_extra) {
+            args.extend(["--cpu".to_string(), cpu.to_string()]);
+        }
+        services.launch_with("recorder", &spec, &args)?;
+        if !recorder::wait_until_ready(&instance, Duration::from_secs(10))? {
+            anyhow::bail!("the recorder did not come up within 10 s");
         }
     }
     services.launch("plant", &spec, &plant_extra)?;
@@ -289,6 +316,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         } else {
             0.0
         },
+        recording: options.record.as_ref().map(|p| p.display().to_string()),
         cycles: final_state.map_or(0, |s| s.seq),
         missed_commands: final_state.map_or(0, |s| s.commands_missed),
         clamped_commands: final_state.map_or(0, |s| s.commands_clamped),

@@ -54,6 +54,8 @@ pub struct Summary {
     pub wall_s: f64,
     /// Simulated seconds per wall second.
     pub speed_ratio: f64,
+    /// The MCAP recording, if one was made.
+    pub recording: Option<String>,
     /// Plant cycles.
     pub cycles: u64,
     /// Cycles the plant held for want of a fresh command.
@@ -125,7 +127,11 @@ impl std::fmt::Display for Summary {
             f,
             "  cycles:          {} ({} missed commands, {} clamped, {} rejected)",
             self.cycles, self.missed_commands, self.clamped_commands, self.rejected_commands
-        )
+        )?;
+        if let Some(path) = &self.recording {
+            write!(f, "\n  recording:       {path}")?;
+        }
+        Ok(())
     }
 }
 

@@ -102,6 +102,7 @@ fn two_stacks_run_at_the_same_time_without_interfering() {
                 verbosity: supervisor::terminal::Verbosity::Silent,
                 service_exe: Some(exe.clone()),
                 cpu: None,
+                record: None,
             };
             let task = task.clone();
             std::thread::spawn(move || run(&task, &options).expect("stack runs"))

@@ -60,7 +60,7 @@ pub enum TopicKind {
 
 /// The deepest buffer a subscriber may ask for (see [`Inbox::open_with_buffer`]): a recorder
 /// that wakes every few milliseconds must not lose a single 1 kHz sample.
-pub const MAX_BUFFER: usize = 256;
+pub const MAX_BUFFER: usize = 1024;
 
 impl TopicKind {
     /// The buffer of an ordinary subscriber.

@@ -1,0 +1,93 @@
+//! Records every topic of a stack instance to MCAP, and reads recordings back.
+//!
+//! The recorder is a process of its own that only subscribes: it cannot slow the 1 kHz loop.
+//! Each topic becomes one MCAP channel with JSON messages and a JSON Schema, so Foxglove shows
+//! every field by name; log times are plant time. [`read_run`] loads a recording into the
+//! stack's message types, [`export_csv`] writes one CSV file per topic.
+
+mod channel;
+mod csv;
+mod json;
+mod ports;
+mod priority;
+mod read;
+mod record;
+mod schema;
+mod sink;
+mod writer;
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Result};
+use runtime::ipc::Liveness;
+
+pub use channel::Channel;
+pub use csv::{csv_path, export_csv};
+pub use read::{read_run, Run};
+pub use record::{record, READY_ROLE, ROLE};
+pub use schema::{schema, MESSAGE_ENCODING, SCHEMA_ENCODING};
+pub use sink::RecordingStats;
+
+/// Command line of the recorder process.
+#[derive(Debug, Clone, clap::Parser)]
+#[command(
+    name = "recorder",
+    about = "Records every topic of a push stack instance to MCAP"
+)]
+pub struct RecorderArgs {
+    /// Instance name: the topics under `pushstack/<instance>/` are recorded.
+    #[arg(long)]
+    pub instance: String,
+    /// The MCAP file to write (replaced if it exists).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Stop when this process (the supervisor) is gone.
+    #[arg(long)]
+    pub parent_pid: Option<i32>,
+    /// Pin the process to this CPU (keep it off the CPU of a lockstep stack).
+    #[arg(long)]
+    pub cpu: Option<usize>,
+}
+
+/// The recorder process: record until SIGINT/SIGTERM or the plant's last state.
+pub fn main_with(args: RecorderArgs) -> Result<()> {
+    runtime::logging::init(ROLE);
+    runtime::signals::install();
+    if let Some(parent) = args.parent_pid {
+        if !runtime::signals::die_with_parent(parent) {
+            bail!("recorder: the launching process {parent} is already gone");
+        }
+    }
+    if args.cpu.is_some() {
+        let request = runtime::rt::RtRequest {
+            fifo_priority: None,
+            cpu: args.cpu,
+            lock_memory: false,
+        };
+        runtime::rt::apply(ROLE, &request);
+    }
+    let stats = record(&args.instance, &args.out, runtime::signals::stop_requested)?;
+    tracing::info!(
+        path = %stats.path.display(),
+        states = stats.count(Channel::RobotState),
+        commands = stats.count(Channel::TwistCommand),
+        "recorded"
+    );
+    Ok(())
+}
+
+/// Wait until the recorder of `instance` has opened every subscription, so that a plant
+/// started now loses no cycle to it. Returns false if `timeout` passed first.
+pub fn wait_until_ready(instance: &str, timeout: Duration) -> Result<bool> {
+    let started = Instant::now();
+    loop {
+        if runtime::ipc::liveness(READY_ROLE, instance)? == Liveness::Alive {
+            return Ok(true);
+        }
+        if started.elapsed() >= timeout {
+            return Ok(false);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}

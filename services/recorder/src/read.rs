@@ -1,0 +1,168 @@
+//! Loading a recording back into the stack's message types.
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use serde::de::DeserializeOwned;
+use shared_types::{
+    ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, TwistCommand,
+};
+
+use crate::channel::Channel;
+use crate::json;
+use crate::schema::MESSAGE_ENCODING;
+
+/// A recorded run, message by message in the order recorded.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Run {
+    /// The instance recorded, if the file names it.
+    pub instance: Option<String>,
+    /// One per plant cycle, in `seq` order.
+    pub states: Vec<RobotState>,
+    /// The controller's commands.
+    pub commands: Vec<TwistCommand>,
+    /// The supervisor's actions.
+    pub actions: Vec<ActionCommand>,
+    /// The controller's reports on them.
+    pub statuses: Vec<ActionStatus>,
+    /// Ground truth, when the plant is simulated.
+    pub object_poses: Vec<ObjectPoses>,
+    /// Link health, when a hardware driver ran.
+    pub link_diagnostics: Vec<LinkDiagnostics>,
+}
+
+impl Run {
+    /// Plant time of state `seq`, ns, if that state was recorded.
+    pub fn stamp_of(&self, seq: u64) -> Option<u64> {
+        // States are recorded in seq order; a restarted plant would break that, so fall back
+        // to a scan.
+        match self.states.binary_search_by_key(&seq, |s| s.seq) {
+            Ok(index) => Some(self.states[index].stamp_ns),
+            Err(_) => self
+                .states
+                .iter()
+                .find(|s| s.seq == seq)
+                .map(|s| s.stamp_ns),
+        }
+    }
+
+    /// The action numbered `seq`, if recorded.
+    pub fn action(&self, seq: u64) -> Option<&ActionCommand> {
+        self.actions.iter().find(|a| a.seq == seq)
+    }
+}
+
+fn decode<J, T>(data: &[u8]) -> serde_json::Result<T>
+where
+    J: DeserializeOwned,
+    T: From<J>,
+{
+    serde_json::from_slice::<J>(data).map(T::from)
+}
+
+/// Load the recording at `path`. Channels are recognised by their schema name, so that any
+/// instance's recording reads alike; channels of other kinds are skipped.
+pub fn read_run(path: impl AsRef<Path>) -> Result<Run> {
+    let path = path.as_ref();
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    parse_run(&bytes).with_context(|| format!("cannot load the recording {}", path.display()))
+}
+
+fn parse_run(bytes: &[u8]) -> Result<Run> {
+    let mut run = Run::default();
+    let stream = mcap::MessageStream::new(bytes).context("not an MCAP file")?;
+    for message in stream {
+        let message = message.context("damaged or unfinished MCAP file")?;
+        let channel = message.channel.as_ref();
+        let Some(kind) = channel
+            .schema
+            .as_ref()
+            .and_then(|schema| Channel::from_schema_name(&schema.name))
+        else {
+            continue;
+        };
+        if channel.message_encoding != MESSAGE_ENCODING {
+            bail!(
+                "channel `{}` is encoded as `{}`, expected `{MESSAGE_ENCODING}`",
+                channel.topic,
+                channel.message_encoding
+            );
+        }
+        let data = message.data.as_ref();
+        let decoded = match kind {
+            Channel::RobotState => {
+                decode::<json::RobotStateJson, _>(data).map(|m| run.states.push(m))
+            }
+            Channel::TwistCommand => {
+                decode::<json::TwistCommandJson, _>(data).map(|m| run.commands.push(m))
+            }
+            Channel::ActionCommand => {
+                decode::<json::ActionCommandJson, _>(data).map(|m| run.actions.push(m))
+            }
+            Channel::ActionStatus => {
+                decode::<json::ActionStatusJson, _>(data).map(|m| run.statuses.push(m))
+            }
+            Channel::ObjectPoses => {
+                decode::<json::ObjectPosesJson, _>(data).map(|m| run.object_poses.push(m))
+            }
+            Channel::LinkDiagnostics => {
+                decode::<json::LinkDiagnosticsJson, _>(data).map(|m| run.link_diagnostics.push(m))
+            }
+        };
+        decoded.with_context(|| {
+            format!(
+                "message {} on `{}` is not a valid {}",
+                message.sequence,
+                channel.topic,
+                kind.schema_name()
+            )
+        })?;
+    }
+    run.instance = instance_of(bytes);
+    Ok(run)
+}
+
+/// The instance named in the recording's metadata, if any.
+fn instance_of(bytes: &[u8]) -> Option<String> {
+    let summary = mcap::Summary::read(bytes).ok()??;
+    summary.metadata_indexes.iter().find_map(|index| {
+        let metadata = mcap::read::metadata(bytes, index).ok()?;
+        (metadata.name == "pushstack")
+            .then(|| metadata.metadata.get("instance").cloned())
+            .flatten()
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn garbage_is_refused_with_the_file_named() {
+        let dir = std::env::temp_dir().join(format!("recorder-read-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("garbage.mcap");
+        std::fs::write(&path, b"this is not an mcap file").unwrap();
+        let err = read_run(&path).unwrap_err();
+        assert!(format!("{err:#}").contains("garbage.mcap"), "{err:#}");
+        let missing = read_run(dir.join("missing.mcap")).unwrap_err();
+        assert!(format!("{missing:#}").contains("missing.mcap"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn stamps_are_found_by_seq() {
+        let run = Run {
+            states: (0..5)
+                .map(|seq| RobotState {
+                    seq,
+                    stamp_ns: seq * 10,
+                    ..Default::default()
+                })
+                .collect(),
+            ..Default::default()
+        };
+        assert_eq!(run.stamp_of(3), Some(30));
+        assert_eq!(run.stamp_of(7), None);
+    }
+}

@@ -1,0 +1,168 @@
+//! Recording a run through the real processes: the MCAP file holds every message, the plots
+//! come out, and recording changes nothing about the run.
+
+mod common;
+
+use std::collections::BTreeMap;
+
+use common::{run_cli, scratch, supervisor_exe};
+
+#[test]
+fn a_recorded_run_has_every_channel_and_one_state_per_cycle() {
+    let dir = scratch("record");
+    let mcap_path = dir.join("run.mcap");
+    let run = run_cli(&dir, None, &["--record", mcap_path.to_str().unwrap()]);
+    assert_eq!(run.code(), Some(0), "{}\n{}", run.stdout(), run.stderr());
+    assert!(
+        run.stdout()
+            .contains(&format!("recording:       {}", mcap_path.display())),
+        "{}",
+        run.stdout()
+    );
+
+    // Read it with the mcap crate itself: channels, schemas, counts.
+    let bytes = std::fs::read(&mcap_path).unwrap();
+    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+    let mut schemas: BTreeMap<String, (String, String)> = BTreeMap::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let leaf = message
+            .channel
+            .topic
+            .rsplit('/')
+            .next()
+            .unwrap()
+            .to_string();
+        *counts.entry(leaf.clone()).or_default() += 1;
+        let schema = message
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        schemas.insert(
+            leaf,
+            (
+                schema.encoding.clone(),
+                message.channel.message_encoding.clone(),
+            ),
+        );
+    }
+    for leaf in [
+        "robot_state",
+        "twist_command",
+        "action_command",
+        "action_status",
+        "object_poses",
+    ] {
+        assert!(
+            counts.get(leaf).copied().unwrap_or(0) > 0,
+            "no {leaf} messages: {counts:?}"
+        );
+        assert_eq!(
+            schemas[leaf],
+            ("jsonschema".to_string(), "json".to_string())
+        );
+    }
+    assert_eq!(counts["action_command"], 4, "{counts:?}");
+    assert_eq!(
+        counts["action_status"], 8,
+        "a start and an end per action: {counts:?}"
+    );
+
+    let recorded = recorder::read_run(&mcap_path).unwrap();
+    let cycles = run.number("cycles") as u64;
+    let seqs: Vec<u64> = recorded.states.iter().map(|s| s.seq).collect();
+    assert_eq!(seqs.first(), Some(&0));
+    for pair in seqs.windows(2) {
+        assert!(
+            pair[1] == pair[0] + 1 || pair[1] == pair[0],
+            "gap between states {pair:?}"
+        );
+    }
+    assert!(
+        *seqs.last().unwrap() >= cycles,
+        "last state {} of {cycles} cycles",
+        seqs.last().unwrap()
+    );
+}
+
+#[test]
+fn the_plot_command_draws_figures_that_are_not_blank() {
+    let dir = scratch("plot");
+    let mcap_path = dir.join("run.mcap");
+    let run = run_cli(&dir, None, &["--record", mcap_path.to_str().unwrap()]);
+    assert_eq!(run.code(), Some(0), "{}", run.stderr());
+    let out_dir = dir.join("figures");
+    let plot = std::process::Command::new(supervisor_exe())
+        .args([
+            "plot",
+            mcap_path.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    let files: Vec<String> = String::from_utf8_lossy(&plot.stdout)
+        .lines()
+        .map(String::from)
+        .collect();
+    assert_eq!(files.len(), 2, "{files:?}");
+    for file in files {
+        let decoder =
+            png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&file).unwrap()));
+        let mut reader = decoder.read_info().unwrap();
+        let mut pixels = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut pixels).unwrap();
+        assert_eq!((info.width, info.height), (1200, 800), "{file}");
+        let colours: std::collections::HashSet<&[u8]> = pixels.chunks(3).collect();
+        assert!(
+            colours.len() > 50,
+            "{file} has only {} colours",
+            colours.len()
+        );
+    }
+    let csv = std::process::Command::new(supervisor_exe())
+        .args([
+            "csv",
+            mcap_path.to_str().unwrap(),
+            "--out",
+            dir.join("csv").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        csv.status.success(),
+        "{}",
+        String::from_utf8_lossy(&csv.stderr)
+    );
+    assert!(String::from_utf8_lossy(&csv.stdout).lines().count() >= 5);
+}
+
+#[test]
+fn recording_changes_no_trajectory_in_lockstep() {
+    let dir = scratch("record-invariance");
+    let plain = dir.join("plain.csv");
+    let recorded = dir.join("recorded.csv");
+    let a = run_cli(&dir, None, &["--trace", plain.to_str().unwrap()]);
+    let b = run_cli(
+        &dir,
+        None,
+        &[
+            "--trace",
+            recorded.to_str().unwrap(),
+            "--record",
+            dir.join("r.mcap").to_str().unwrap(),
+        ],
+    );
+    assert_eq!(a.code(), Some(0));
+    assert_eq!(b.code(), Some(0), "{}", b.stderr());
+    assert!(
+        std::fs::read(&plain).unwrap() == std::fs::read(&recorded).unwrap(),
+        "traces differ"
+    );
+}
