@@ -99,6 +99,20 @@ pub enum KinematicsError {
     /// `J Jᵀ + λ² I` could not be factorised (the damping is negligible next to `J Jᵀ`).
     #[error("damped least-squares system is singular for lambda = {0}; increase the damping")]
     Singular(f64),
+    /// The inverse kinematics did not reach the target pose within its iterations (the pose
+    /// is out of reach, or only reachable outside the joint limits from this seed).
+    #[error(
+        "inverse kinematics did not converge: {position_error_m:.2e} m and \
+         {rotation_error_rad:.2e} rad from the target after {iterations} iterations"
+    )]
+    NoConvergence {
+        /// Remaining distance to the target, m.
+        position_error_m: f64,
+        /// Remaining rotation to the target, rad.
+        rotation_error_rad: f64,
+        /// Iterations run.
+        iterations: usize,
+    },
 }
 
 fn dh_transform(row: &DhRow, q: f64) -> Isometry3<f64> {
@@ -149,13 +163,25 @@ pub fn dls_joint_velocities(
     twist: &Twist,
     lambda: f64,
 ) -> Result<JointVector, KinematicsError> {
+    if !q.iter().all(|x| x.is_finite()) {
+        return Err(KinematicsError::NonFiniteInput);
+    }
+    dls_with_jacobian(&jacobian(q), twist, lambda)
+}
+
+/// [`dls_joint_velocities`] with a given Jacobian (rows `vx vy vz wx wy wz`), e.g. the one
+/// the robot controller measures and reports, rather than this crate's model.
+pub fn dls_with_jacobian(
+    j: &Jacobian,
+    twist: &Twist,
+    lambda: f64,
+) -> Result<JointVector, KinematicsError> {
     if !(lambda.is_finite() && lambda > 0.0) {
         return Err(KinematicsError::InvalidDamping(lambda));
     }
-    if !(q.iter().all(|x| x.is_finite()) && twist.iter().all(|x| x.is_finite())) {
+    if !(j.iter().all(|x| x.is_finite()) && twist.iter().all(|x| x.is_finite())) {
         return Err(KinematicsError::NonFiniteInput);
     }
-    let j = jacobian(q);
     let damped = j * j.transpose() + Matrix6::identity() * (lambda * lambda);
     let qdot = damped
         .cholesky()
@@ -166,4 +192,56 @@ pub fn dls_joint_velocities(
     } else {
         Err(KinematicsError::Singular(lambda))
     }
+}
+
+/// Position and orientation error from `from` to `to` (base frame), as a twist over one unit
+/// of time: the translation, then the rotation vector of `to · from⁻¹`.
+pub fn pose_error(from: &Isometry3<f64>, to: &Isometry3<f64>) -> Twist {
+    let dp = to.translation.vector - from.translation.vector;
+    let dr = (to.rotation * from.rotation.inverse()).scaled_axis();
+    Twist::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
+}
+
+/// Largest joint change per iteration of [`inverse_kinematics`], rad: keeps the linearisation
+/// valid far from the target.
+const IK_MAX_STEP_RAD: f64 = 0.2;
+
+/// Joint positions that put the flange at `target`, by damped least-squares iterations from
+/// `seed`, kept within the joint limits.
+///
+/// Redundancy is resolved by the seed: the solution is the one the iterations reach from it,
+/// so a seed in the wanted arm configuration (elbow up, wrist down, ...) gives a solution in
+/// that configuration.
+pub fn inverse_kinematics(
+    target: &Isometry3<f64>,
+    seed: &JointVector,
+    lambda: f64,
+    max_iterations: usize,
+    tolerance: f64,
+) -> Result<JointVector, KinematicsError> {
+    let limits = JointVector::from(JOINT_LIMITS_RAD);
+    let mut q = seed.zip_map(&limits, |qi, lim| qi.clamp(-lim, lim));
+    let mut error = pose_error(&forward_kinematics(&q), target);
+    for _ in 0..max_iterations {
+        if error.norm() <= tolerance {
+            return Ok(q);
+        }
+        let step = dls_joint_velocities(&q, &error, lambda)?;
+        let largest = step.amax();
+        let scale = if largest > IK_MAX_STEP_RAD {
+            IK_MAX_STEP_RAD / largest
+        } else {
+            1.0
+        };
+        q = (q + step * scale).zip_map(&limits, |qi, lim| qi.clamp(-lim, lim));
+        error = pose_error(&forward_kinematics(&q), target);
+    }
+    if error.norm() <= tolerance {
+        return Ok(q);
+    }
+    Err(KinematicsError::NoConvergence {
+        position_error_m: error.fixed_rows::<3>(0).norm(),
+        rotation_error_rad: error.fixed_rows::<3>(3).norm(),
+        iterations: max_iterations,
+    })
 }

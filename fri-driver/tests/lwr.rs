@@ -1,9 +1,9 @@
 //! Checks of the LWR 4+ kinematic model.
 
 use fri_driver::lwr::{
-    dls_joint_velocities, forward_kinematics, jacobian, link_frames, within_joint_limits,
-    JointVector, KinematicsError, Twist, JOINT_LIMITS_DEG, JOINT_LIMITS_RAD,
-    JOINT_SPEED_LIMITS_DEG_S, JOINT_SPEED_LIMITS_RAD_S, N_JOINTS,
+    dls_joint_velocities, dls_with_jacobian, forward_kinematics, inverse_kinematics, jacobian,
+    link_frames, within_joint_limits, JointVector, KinematicsError, Twist, JOINT_LIMITS_DEG,
+    JOINT_LIMITS_RAD, JOINT_SPEED_LIMITS_DEG_S, JOINT_SPEED_LIMITS_RAD_S, N_JOINTS,
 };
 use nalgebra::{Isometry3, Vector3};
 use proptest::prelude::*;
@@ -196,4 +196,44 @@ fn joint_limit_check_is_inclusive_and_symmetric() {
     let mut nan = JointVector::zeros();
     nan[0] = f64::NAN;
     assert!(!within_joint_limits(&nan));
+}
+
+#[test]
+fn dls_with_a_given_jacobian_matches_the_model_one() {
+    let v = Twist::new(0.03, -0.01, 0.02, 0.1, 0.0, -0.2);
+    for q in generic_configs() {
+        let from_model = dls_joint_velocities(&q, &v, 0.01).expect("regular");
+        let given = dls_with_jacobian(&jacobian(&q), &v, 0.01).expect("regular");
+        assert!((from_model - given).norm() < 1e-12);
+    }
+    let mut bad = jacobian(&generic_configs()[0]);
+    bad[(2, 3)] = f64::NAN;
+    assert_eq!(
+        dls_with_jacobian(&bad, &v, 0.01),
+        Err(KinematicsError::NonFiniteInput)
+    );
+}
+
+#[test]
+fn inverse_kinematics_reaches_a_pose_or_says_how_far_it_got() {
+    let q = generic_configs()[1];
+    let target = forward_kinematics(&q);
+    let seed = q + JointVector::repeat(0.1);
+    let solved = inverse_kinematics(&target, &seed, 0.05, 200, 1e-10).expect("reachable");
+    let reached = forward_kinematics(&solved);
+    assert!((reached.translation.vector - target.translation.vector).norm() < 1e-9);
+    assert!(reached.rotation.angle_to(&target.rotation) < 1e-9);
+    // Two metres away: out of reach, with the remaining error named.
+    let far = Isometry3::translation(2.0, 0.0, 0.5);
+    match inverse_kinematics(&far, &seed, 0.05, 50, 1e-10) {
+        Err(KinematicsError::NoConvergence {
+            position_error_m,
+            iterations,
+            ..
+        }) => {
+            assert!(position_error_m > 0.9, "{position_error_m}");
+            assert_eq!(iterations, 50);
+        }
+        other => panic!("{other:?}"),
+    }
 }

@@ -138,6 +138,7 @@ pub struct KrcEmulator {
     send_seq: u16,
     refl_seq: u16,
     awaiting: Option<Awaiting>,
+    last_latency_s: Option<f64>,
     answer: Option<Cmd>,
     stats: LinkStats,
     quality: Quality,
@@ -177,6 +178,7 @@ impl KrcEmulator {
             send_seq: 0,
             refl_seq: 0,
             awaiting: None,
+            last_latency_s: None,
             answer: None,
             stats: LinkStats::new(),
             quality: Quality::Unacceptable,
@@ -205,6 +207,19 @@ impl KrcEmulator {
     /// Call once per cycle with non-decreasing times; a time that goes backwards (or is not
     /// finite) is treated as no time having passed.
     pub fn make_measurement(&mut self, now_s: f64) -> Msr {
+        self.make_measurement_in(now_s, |_| None)
+    }
+
+    /// [`make_measurement`](Self::make_measurement) in an environment: once the arm has
+    /// moved, `environment` gets its joint positions and may return the external wrench for
+    /// that pose (as for [`set_external_wrench`](Self::set_external_wrench)). So the
+    /// measurement reports pose and wrench of the same instant, as the KRC's torque sensors
+    /// do. A wrench that `set_external_wrench` would refuse is ignored and the previous one
+    /// kept.
+    pub fn make_measurement_in<E>(&mut self, now_s: f64, environment: E) -> Msr
+    where
+        E: FnOnce(&[f64; N_JOINTS]) -> Option<[f64; 6]>,
+    {
         let now_s = match self.last_time_s {
             Some(last) if !(now_s.is_finite() && now_s >= last) => last,
             None if !now_s.is_finite() => 0.0,
@@ -222,6 +237,10 @@ impl KrcEmulator {
         if self.fault.is_none() {
             self.q = follow(&self.q, &self.setpoint, &self.caps, dt_s);
         }
+        if let Some(wrench) = environment(&self.q.into()) {
+            // Refused wrenches keep the previous one; the caller validates and reports.
+            let _ = self.set_external_wrench(wrench);
+        }
 
         let msr = self.build_measurement(now_s);
         self.awaiting = Some(Awaiting {
@@ -238,8 +257,21 @@ impl KrcEmulator {
     /// [`make_measurement`](Self::make_measurement), encoded, with the configured damage to
     /// outgoing datagrams applied.
     pub fn make_datagram(&mut self, now_s: f64) -> Result<MsrDatagram, CodecError> {
+        self.make_datagram_in(now_s, |_| None)
+    }
+
+    /// [`make_datagram`](Self::make_datagram) in an environment, as
+    /// [`make_measurement_in`](Self::make_measurement_in).
+    pub fn make_datagram_in<E>(
+        &mut self,
+        now_s: f64,
+        environment: E,
+    ) -> Result<MsrDatagram, CodecError>
+    where
+        E: FnOnce(&[f64; N_JOINTS]) -> Option<[f64; 6]>,
+    {
         let cycle = self.cycle;
-        let msr = self.make_measurement(now_s);
+        let msr = self.make_measurement_in(now_s, environment);
         let mut bytes = msr.to_bytes()?;
         let faults = &self.config.faults;
         let corrupted = faults.corrupt_msr.fires(cycle, &mut self.rng);
@@ -377,6 +409,22 @@ impl KrcEmulator {
         self.fallbacks.last()
     }
 
+    /// Records when the last measurement actually left, if later than the time it was made
+    /// with: latencies then count from the send, not from the work done before it.
+    pub fn mark_sent(&mut self, at_s: f64) {
+        if let Some(a) = self.awaiting.as_mut() {
+            if at_s.is_finite() && at_s > a.sent_at_s {
+                a.sent_at_s = at_s;
+            }
+        }
+    }
+
+    /// Latency of the answer to the measurement before the last one, the cycle the last
+    /// [`make_measurement`](Self::make_measurement) closed (`None` if it was missed).
+    pub fn last_answer_latency_s(&self) -> Option<f64> {
+        self.last_latency_s
+    }
+
     /// Event counts.
     pub fn counters(&self) -> Counters {
         self.counters
@@ -399,6 +447,7 @@ impl KrcEmulator {
     }
 
     fn close_previous_cycle(&mut self) {
+        self.last_latency_s = self.awaiting.and_then(|a| a.answered_after_s);
         if let Some(done) = self.awaiting.take() {
             match done.answered_after_s {
                 Some(latency_s) => self.stats.record_answer(latency_s),

@@ -118,6 +118,30 @@ impl FallbackReason {
     }
 }
 
+/// What a fault code reported in `$FRI_TO_INT[2]` (and `robot.error`) means, for a remote
+/// that sees only the number. Codes 1 to 10 are [`FallbackReason::code`]s; 11 is
+/// [`FAULT_LEFT_COMMAND_MODE`](super::handshake::FAULT_LEFT_COMMAND_MODE), reported by the
+/// robot's KRL program when it sees command mode end for a reason it cannot tell.
+pub fn describe_fault_code(code: u16) -> &'static str {
+    match code {
+        0 => "no fault",
+        1 => "communication quality fell below BAD",
+        2 => "the setpoint violated a joint position limit",
+        3 => "the setpoint violated a joint speed cap",
+        4 => "cmdFlags changed in command mode",
+        5 => "the control strategy changed in command mode",
+        6 => "interpolation error: jntPos did not mirror the setpoint",
+        7 => "interpolation error: cartPos did not mirror the current frame",
+        8 => "the requested control strategy is not available",
+        9 => "cmdFlags do not fit the requested strategy",
+        10 => "the Cartesian setpoint cannot be reached",
+        11 => {
+            "command mode ended for a reason the KRL program cannot see (check the KRC's messages)"
+        }
+        _ => "unknown fault code",
+    }
+}
+
 impl fmt::Display for FallbackReason {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {

@@ -38,7 +38,8 @@
 //!    the fault: the code is cleared, the drives are powered again, and a new start may be
 //!    requested by setting the flag once more.
 //!
-//! A KRL program matching this, in outline:
+//! The KRL program for a real controller is `krl/pushstack_fri.src` (with its `.dat`). In
+//! outline:
 //!
 //! ```text
 //! friOpen(cycle_ms)
@@ -71,6 +72,11 @@ pub const GRANTED_STRATEGY_INT: usize = 1;
 pub const GRANTED_START_BOOL: usize = 1;
 /// KRL index of the fault code, `$FRI_TO_INT[2]`.
 pub const FAULT_CODE_INT: usize = 2;
+/// Fault code the KRL program reports when command mode ended while granted and the
+/// communication quality does not explain it: the KRC stopped FRI for a reason KRL cannot
+/// read (a safety stop, an error on the teach pendant). The emulator never reports it; its
+/// own reasons have codes 1 to 10 ([`FallbackReason::code`](super::FallbackReason::code)).
+pub const FAULT_LEFT_COMMAND_MODE: u16 = 11;
 
 // The indices above are constants within 1..=16, so these accesses cannot fail.
 fn int(krl: &KrlData, n: usize) -> i32 {

@@ -37,7 +37,7 @@ pub use emulator::{
     Counters, InvalidWrench, KrcEmulator, MsrDatagram, RejectedCommand, DRIVES_POWERED,
     DRIVE_TEMPERATURE_C, MAX_WRENCH,
 };
-pub use fallback::{quality_name, Fallback, FallbackReason};
+pub use fallback::{describe_fault_code, quality_name, Fallback, FallbackReason};
 pub use faults::{
     Corruption, FaultConfig, Schedule, XorShift64, CORRUPT_DATAGRAM_ID, CORRUPT_PACKET_SIZE,
 };

@@ -3,9 +3,10 @@
 
 use nalgebra::Isometry3;
 
+pub(crate) use crate::lwr::pose_error;
 use crate::lwr::{
-    dls_joint_velocities, forward_kinematics, JointVector, KinematicsError, Twist,
-    JOINT_LIMITS_RAD, JOINT_SPEED_LIMITS_RAD_S,
+    dls_joint_velocities, forward_kinematics, JointVector, KinematicsError, JOINT_LIMITS_RAD,
+    JOINT_SPEED_LIMITS_RAD_S,
 };
 
 use super::fallback::FallbackReason;
@@ -78,13 +79,6 @@ pub(crate) fn limit_step(
         .map(|(d, m)| (m / d.abs()).min(1.0))
         .fold(1.0, f64::min);
     from + delta * scale
-}
-
-/// Position and orientation error from `from` to `to`, as a twist over one unit of time.
-pub(crate) fn pose_error(from: &Isometry3<f64>, to: &Isometry3<f64>) -> Twist {
-    let dp = to.translation.vector - from.translation.vector;
-    let dr = (to.rotation * from.rotation.inverse()).scaled_axis();
-    Twist::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
 }
 
 /// The next joint setpoint towards a Cartesian target, within `max_step` per joint.

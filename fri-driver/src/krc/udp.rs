@@ -17,6 +17,7 @@ use thiserror::Error;
 use crate::codec::CodecError;
 
 use super::emulator::{KrcEmulator, MsrDatagram};
+use crate::lwr::N_JOINTS;
 
 /// KUKA's default FRI port on the remote PC.
 pub const DEFAULT_REMOTE_PORT: u16 = 49938;
@@ -126,9 +127,33 @@ impl LoopbackRunner {
         &self,
         emulator: &mut KrcEmulator,
         stop: &AtomicBool,
+        observe: F,
+    ) -> Result<RunSummary, UdpError>
+    where
+        F: FnMut(&KrcEmulator, &MsrDatagram),
+    {
+        self.run_with(
+            emulator,
+            &|| stop.load(Ordering::Relaxed),
+            |_| None,
+            observe,
+        )
+    }
+
+    /// [`run`](Self::run) with a stop condition polled once per cycle, and an environment:
+    /// each cycle, once the arm has moved, `environment` gets the joint positions and may
+    /// return the external wrench for that pose (see
+    /// [`KrcEmulator::make_measurement_in`]). Latencies count from the actual send, so the
+    /// environment's time does not count against the remote.
+    pub fn run_with<E, F>(
+        &self,
+        emulator: &mut KrcEmulator,
+        should_stop: &dyn Fn() -> bool,
+        mut environment: E,
         mut observe: F,
     ) -> Result<RunSummary, UdpError>
     where
+        E: FnMut(&[f64; N_JOINTS]) -> Option<[f64; 6]>,
         F: FnMut(&KrcEmulator, &MsrDatagram),
     {
         let cycle = Duration::from_millis(u64::from(emulator.config().cycle_time_ms));
@@ -140,11 +165,12 @@ impl LoopbackRunner {
             .config
             .max_cycles
             .is_none_or(|max| summary.cycles < max)
-            && !stop.load(Ordering::Relaxed)
+            && !should_stop()
         {
-            let datagram = emulator.make_datagram(start.elapsed().as_secs_f64())?;
+            let datagram =
+                emulator.make_datagram_in(start.elapsed().as_secs_f64(), &mut environment)?;
             match self.socket.send_to(datagram.as_bytes(), self.config.remote) {
-                Ok(_) => {}
+                Ok(_) => emulator.mark_sent(start.elapsed().as_secs_f64()),
                 Err(e) if is_transient(e.kind()) => summary.send_errors += 1,
                 Err(e) => return Err(e.into()),
             }

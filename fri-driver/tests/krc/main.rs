@@ -1,6 +1,7 @@
 //! Behaviour of the KRC emulator, driven by a scripted remote with explicit time.
 
 mod config;
+mod environment;
 mod faults;
 mod handshake;
 mod motion;

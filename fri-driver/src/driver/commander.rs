@@ -1,0 +1,270 @@
+//! The command of one cycle: a mirror of the KRC's setpoint while the KRC does not execute
+//! commands, the admitted twist integrated into the commanded frame (Cartesian mode) or joint
+//! positions (joint mode) while it does.
+
+use std::time::{Duration, Instant};
+
+use nalgebra::Isometry3;
+use runtime::gate::{Admitted, CommandGate};
+use shared_types::{status, Frame, Twist, TwistCommand};
+
+use crate::codec::{Cmd, Msr};
+use crate::lwr::JointVector;
+use crate::mounting::Mounting;
+
+use super::config::{CartImpedance, CartMirror, Mode, MotionLimits};
+use super::handshake::Handshake;
+use super::motion::{
+    admitted_in_base, flange_twist, integrate, joint_speed_caps, joint_step, pose_correction,
+    within_limits, TcpTwist, TwistLimiter,
+};
+use super::report::Measured;
+
+/// Shortest and longest cycle the driver accepts from `desiredCmdSampleTime`, s (`friOpen`
+/// accepts 1 to 100 ms).
+const CYCLE_RANGE_S: std::ops::RangeInclusive<f64> = 0.0009..=0.101;
+
+/// Shortest interval between two reports of a stale controller.
+const STALE_REPORT_INTERVAL: Duration = Duration::from_secs(1);
+
+/// A hold that is not a command decision: the KRC is not executing commands.
+pub fn idle() -> Admitted {
+    Admitted {
+        twist: Twist::default(),
+        frame: Frame::World,
+        status: status::HOLDING,
+        command_seq: None,
+    }
+}
+
+/// The cycle time a measurement announces, if it is plausible.
+pub fn cycle_time(msr: &Msr) -> Option<f64> {
+    let dt = f64::from(msr.intf.desired_cmd_sample_time);
+    CYCLE_RANGE_S.contains(&dt).then_some(dt)
+}
+
+/// Builds the command of each cycle and keeps what is commanded between cycles.
+#[derive(Debug, Clone)]
+pub struct Commander {
+    mode: Mode,
+    mounting: Mounting,
+    impedance: CartImpedance,
+    motion: MotionLimits,
+    cart_mirror: CartMirror,
+    limiter: TwistLimiter,
+    /// The commanded (Cartesian mode) or desired (joint mode) TCP in the base frame.
+    tcp_command: Option<Isometry3<f64>>,
+    /// Joint mode: the commanded joint positions.
+    joint_command: Option<JointVector>,
+    was_stale: bool,
+    last_stale_report: Option<Instant>,
+    reported_rejection: bool,
+    reported_joint_step: bool,
+    reported_cycle_time: bool,
+}
+
+impl Commander {
+    /// A commander at rest.
+    pub fn new(
+        mode: Mode,
+        mounting: Mounting,
+        impedance: CartImpedance,
+        motion: MotionLimits,
+        cart_mirror: CartMirror,
+    ) -> Self {
+        Commander {
+            mode,
+            mounting,
+            impedance,
+            motion,
+            cart_mirror,
+            limiter: TwistLimiter::new(),
+            tcp_command: None,
+            joint_command: None,
+            was_stale: false,
+            last_stale_report: None,
+            reported_rejection: false,
+            reported_joint_step: false,
+            reported_cycle_time: false,
+        }
+    }
+
+    /// The TCP twist commanded in the last cycle, base frame.
+    pub fn twist(&self) -> TcpTwist {
+        self.limiter.current()
+    }
+
+    /// The commanded TCP in the base frame (while commanding).
+    pub fn tcp_command(&self) -> Option<Isometry3<f64>> {
+        self.tcp_command
+    }
+
+    /// The mirror of the KRC's setpoint: what to send while not commanding, and where
+    /// commanding starts from.
+    fn mirror(&self, msr: &Msr, measured: &Measured) -> Cmd {
+        let frame = match self.cart_mirror {
+            CartMirror::Msr => measured.flange_in_base,
+            CartMirror::Cmd => msr.cmd_cart_frame(),
+        };
+        let mut cmd = Cmd {
+            cmd_flags: self.mode.flags(),
+            jnt_pos: msr.joint_setpoint(),
+            ..Cmd::default()
+        };
+        cmd.set_cart_frame(&frame);
+        if self.mode == Mode::Cartesian {
+            cmd.set_cart_stiffness_natural(&self.impedance.stiffness);
+            cmd.set_cart_damping_natural(&self.impedance.damping);
+        }
+        cmd
+    }
+
+    /// The command answering `msr`, and the decision on the twist it carries.
+    ///
+    /// `newest` is the newest twist command from the controller; `seq` the robot state
+    /// this cycle publishes, the gate's notion of time.
+    pub fn next(
+        &mut self,
+        msr: &Msr,
+        measured: &Measured,
+        handshake: &Handshake,
+        newest: Option<&TwistCommand>,
+        seq: u64,
+        gate: &mut CommandGate,
+    ) -> (Cmd, Admitted) {
+        let mut cmd = self.mirror(msr, measured);
+        handshake.request().write(&mut cmd.krl);
+        if !handshake.commanding() {
+            // Nothing moves; commanding will start from the setpoint mirrored then.
+            self.limiter.reset();
+            self.tcp_command = None;
+            self.joint_command = None;
+            return (cmd, idle());
+        }
+        let admitted = if handshake.holding() {
+            idle()
+        } else {
+            self.admit(newest, seq, gate)
+        };
+        let Some(dt) = cycle_time(msr) else {
+            if !self.reported_cycle_time {
+                self.reported_cycle_time = true;
+                tracing::error!(
+                    "the KRC reports a cycle time of {} s; holding the last command",
+                    msr.intf.desired_cmd_sample_time
+                );
+            }
+            self.limiter.reset();
+            self.keep_last(&mut cmd);
+            return (cmd, idle());
+        };
+        let target = admitted_in_base(
+            &admitted,
+            &measured.tcp_in_world.rotation,
+            &self.mounting.base_in_world.rotation,
+        );
+        let twist = self.limiter.step(
+            &target,
+            self.motion.max_linear_accel,
+            self.motion.max_angular_accel,
+            dt,
+        );
+        match self.mode {
+            Mode::Cartesian => self.cartesian(&mut cmd, &twist, dt),
+            Mode::Joint => self.joint(&mut cmd, msr, measured, &twist, dt),
+        }
+        (cmd, admitted)
+    }
+
+    fn admit(
+        &mut self,
+        newest: Option<&TwistCommand>,
+        seq: u64,
+        gate: &mut CommandGate,
+    ) -> Admitted {
+        let admitted = gate.admit(newest, seq);
+        if admitted.status & status::COMMAND_REJECTED != 0 && !self.reported_rejection {
+            self.reported_rejection = true;
+            if let Some(why) = gate.first_rejection {
+                tracing::error!("rejected a twist command ({why}); holding still");
+            }
+        }
+        // Say when holding starts, at most once a second: on a loaded machine the controller
+        // is late now and then, and each lapse is counted in the state anyway.
+        let stale = admitted.status & status::COMMAND_STALE != 0;
+        if stale
+            && !self.was_stale
+            && self
+                .last_stale_report
+                .is_none_or(|t| t.elapsed() >= STALE_REPORT_INTERVAL)
+        {
+            self.last_stale_report = Some(Instant::now());
+            tracing::warn!(
+                seq,
+                missed = gate.missed,
+                "no fresh twist command; holding still"
+            );
+        }
+        self.was_stale = stale;
+        admitted
+    }
+
+    /// Repeats the last command (the cmd holds the mirror, which is right before the first).
+    fn keep_last(&self, cmd: &mut Cmd) {
+        if let Some(tcp) = &self.tcp_command {
+            cmd.set_cart_frame(&self.mounting.flange_from_tcp_in_base(tcp));
+        }
+        if let Some(q) = &self.joint_command {
+            cmd.jnt_pos = std::array::from_fn(|i| q[i] as f32);
+        }
+    }
+
+    fn cartesian(&mut self, cmd: &mut Cmd, twist: &TcpTwist, dt: f64) {
+        let start = self.mounting.tcp_in_base(&cmd.cart_frame());
+        let tcp = self.tcp_command.get_or_insert(start);
+        *tcp = integrate(tcp, twist, dt);
+        cmd.set_cart_frame(&self.mounting.flange_from_tcp_in_base(tcp));
+    }
+
+    /// Joint mode: the desired TCP is integrated as in Cartesian mode, and each joint step
+    /// follows the twist plus a bounded correction toward the desired pose. Without the
+    /// correction the joint integration drifts: the damped least squares trade a few percent
+    /// of tracking for bounded steps, and the error would accumulate over a push.
+    fn joint(&mut self, cmd: &mut Cmd, msr: &Msr, measured: &Measured, twist: &TcpTwist, dt: f64) {
+        let start = JointVector::from(cmd.jnt_pos.map(f64::from));
+        let q = *self.joint_command.get_or_insert(start);
+        let tcp = self.mounting.tcp_in_base(&measured.flange_in_base);
+        let desired = self.tcp_command.get_or_insert(tcp);
+        *desired = integrate(desired, twist, dt);
+        let correction = pose_correction(&tcp, desired, self.motion.pose_gain);
+        let total = TcpTwist {
+            linear: twist.linear + correction.linear,
+            angular: twist.angular + correction.angular,
+        };
+        let flange = flange_twist(
+            &total,
+            &tcp.translation.vector,
+            &measured.flange_in_base.translation.vector,
+        );
+        let caps = joint_speed_caps(self.motion.joint_speed_scale);
+        let next = match joint_step(
+            &msr.jacobian_natural(),
+            &flange,
+            self.motion.dls_damping,
+            dt,
+            &caps,
+        ) {
+            Ok(dq) => within_limits(&(q + dq), self.motion.joint_limit_margin_rad),
+            Err(e) => {
+                if !self.reported_joint_step {
+                    self.reported_joint_step = true;
+                    tracing::error!("no joint step for the measured Jacobian ({e}); holding");
+                }
+                self.limiter.reset();
+                q
+            }
+        };
+        self.joint_command = Some(next);
+        cmd.jnt_pos = std::array::from_fn(|i| next[i] as f32);
+    }
+}

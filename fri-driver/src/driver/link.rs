@@ -1,0 +1,225 @@
+//! The UDP side: receive measurements, answer each with one command to its sender.
+//!
+//! The socket blocks with a short timeout, so the loop wakes for a measurement at once and
+//! otherwise often enough to see a stop request or a silent robot. Datagrams that are not
+//! valid measurements are counted and never answered.
+//!
+//! When the driver falls behind (a stall of the machine), several measurements wait in the
+//! socket. Only the newest is answered: the KRC has already closed the cycles of the older
+//! ones, so their answers would be discarded, and answering them first would make the
+//! newest one late too.
+
+use std::io::ErrorKind;
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+
+use crate::codec::{Cmd, CodecError, Header, Msr};
+
+/// Longest a receive blocks before the loop checks for stop requests and timeouts.
+const RECEIVE_SLICE: Duration = Duration::from_millis(20);
+/// Larger than any FRI datagram, so an oversized one is seen whole and refused for its size.
+const RECEIVE_BUFFER: usize = 2048;
+/// How often the malformed-datagram count is logged while they keep coming.
+const MALFORMED_LOG_INTERVAL: Duration = Duration::from_secs(1);
+
+/// A bound FRI socket.
+#[derive(Debug)]
+pub struct Link {
+    wait: Wait,
+    socket: UdpSocket,
+    send_seq: u16,
+    malformed: u64,
+    skipped: u64,
+    logged_malformed: u64,
+    last_malformed_log: Option<Instant>,
+    peer: Option<SocketAddr>,
+    buf: Box<[u8; RECEIVE_BUFFER]>,
+}
+
+/// One valid measurement and where it came from.
+#[derive(Debug, Clone, Copy)]
+pub struct Received {
+    /// The measurement.
+    pub msr: Msr,
+    /// Its sender, where the answer goes.
+    pub from: SocketAddr,
+    /// When it was received.
+    pub at: Instant,
+}
+
+/// How the driver waits for the next measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Wait {
+    /// Sleep in the kernel until a datagram arrives. Costs a wake-up per cycle (tens of µs;
+    /// on a virtual machine a sleeping vCPU can take milliseconds to be woken).
+    Block,
+    /// Spin on the socket. Answers within microseconds and never lets the CPU sleep, so it
+    /// takes a whole CPU: only for a core dedicated to the driver (`--cpu`).
+    Spin,
+}
+
+impl Link {
+    /// Binds the FRI port.
+    pub fn bind(addr: SocketAddr, wait: Wait) -> Result<Self> {
+        let socket = UdpSocket::bind(addr).with_context(|| {
+            format!("cannot bind the FRI port {addr} (is another driver running?)")
+        })?;
+        match wait {
+            Wait::Block => socket.set_read_timeout(Some(RECEIVE_SLICE)),
+            Wait::Spin => socket.set_nonblocking(true),
+        }
+        .context("cannot set up the FRI socket")?;
+        Ok(Link {
+            wait,
+            socket,
+            send_seq: 0,
+            malformed: 0,
+            skipped: 0,
+            logged_malformed: 0,
+            last_malformed_log: None,
+            peer: None,
+            buf: Box::new([0; RECEIVE_BUFFER]),
+        })
+    }
+
+    /// The bound address.
+    pub fn local_addr(&self) -> Result<SocketAddr> {
+        self.socket
+            .local_addr()
+            .context("cannot read the FRI socket's address")
+    }
+
+    /// Datagrams refused so far.
+    pub fn malformed(&self) -> u64 {
+        self.malformed
+    }
+
+    /// Measurements passed over because a newer one was already waiting.
+    pub fn skipped(&self) -> u64 {
+        self.skipped
+    }
+
+    /// The newest valid measurement, or `None` if none came within a short slice of time (or
+    /// a signal interrupted the wait). Invalid datagrams are counted and skipped.
+    pub fn receive(&mut self) -> Result<Option<Received>> {
+        let since = Instant::now();
+        let mut newest = loop {
+            match self.next_datagram()? {
+                Some(Some(received)) => break received,
+                Some(None) => continue,
+                None if self.wait == Wait::Spin && since.elapsed() < RECEIVE_SLICE => {
+                    std::hint::spin_loop();
+                }
+                None => return Ok(None),
+            }
+        };
+        if self.wait == Wait::Spin {
+            self.drain(&mut newest)?;
+        } else {
+            self.socket
+                .set_nonblocking(true)
+                .context("cannot poll the FRI socket")?;
+            let drained = self.drain(&mut newest);
+            self.socket
+                .set_nonblocking(false)
+                .context("cannot restore the FRI socket's blocking mode")?;
+            drained?;
+        }
+        if self.peer != Some(newest.from) {
+            match self.peer {
+                None => tracing::info!("FRI measurements from {}", newest.from),
+                Some(old) => tracing::warn!(
+                    "FRI measurements now come from {} (were from {old})",
+                    newest.from
+                ),
+            }
+            self.peer = Some(newest.from);
+        }
+        Ok(Some(newest))
+    }
+
+    /// Reads what else is waiting (the socket must not block), keeping the newest measurement.
+    fn drain(&mut self, newest: &mut Received) -> Result<()> {
+        loop {
+            match self.next_datagram()? {
+                Some(Some(newer)) => {
+                    self.skipped += 1;
+                    *newest = newer;
+                }
+                Some(None) => {}
+                None => return Ok(()),
+            }
+        }
+    }
+
+    /// One datagram: `Some(Some(_))` a measurement, `Some(None)` a malformed datagram
+    /// (counted), `None` when nothing came in time.
+    fn next_datagram(&mut self) -> Result<Option<Option<Received>>> {
+        let (len, from) = match self.socket.recv_from(&mut self.buf[..]) {
+            Ok(got) => got,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
+                ) =>
+            {
+                return Ok(None)
+            }
+            // An ICMP error for an earlier answer (the KRC's port closed): not ours to fix.
+            Err(e) if e.kind() == ErrorKind::ConnectionRefused => return Ok(None),
+            Err(e) => return Err(e).context("cannot receive on the FRI socket"),
+        };
+        let at = Instant::now();
+        match Msr::decode(&self.buf[..len]) {
+            Ok(msr) => Ok(Some(Some(Received { msr, from, at }))),
+            Err(e) => {
+                self.count_malformed(from, &e);
+                Ok(Some(None))
+            }
+        }
+    }
+
+    fn count_malformed(&mut self, from: SocketAddr, error: &CodecError) {
+        self.malformed += 1;
+        let due = self
+            .last_malformed_log
+            .is_none_or(|t| t.elapsed() >= MALFORMED_LOG_INTERVAL);
+        if due {
+            let since = self.malformed - self.logged_malformed;
+            tracing::warn!(
+                total = self.malformed,
+                "ignored {since} malformed datagram(s); latest from {from}: {error}"
+            );
+            self.logged_malformed = self.malformed;
+            self.last_malformed_log = Some(Instant::now());
+        }
+    }
+
+    /// Sends `cmd` as the answer to `msr`, with the header counters set: `sendSeqCount` +1
+    /// per packet, `reflSeqCount` the measurement's `sendSeqCount`.
+    pub fn answer(&mut self, msr: &Msr, to: SocketAddr, mut cmd: Cmd) -> Result<()> {
+        self.send_seq = self.send_seq.wrapping_add(1);
+        cmd.header = Header {
+            send_seq_count: self.send_seq,
+            refl_seq_count: msr.header.send_seq_count,
+        };
+        let bytes = cmd.to_bytes().context("cannot encode the FRI command")?;
+        match self.socket.send_to(&bytes, to) {
+            Ok(_) => Ok(()),
+            // The KRC's side went away between its measurement and our answer; the next
+            // silence shows it.
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::ConnectionRefused | ErrorKind::Interrupted
+                ) =>
+            {
+                tracing::debug!("answer to {to} not sent: {e}");
+                Ok(())
+            }
+            Err(e) => Err(e).with_context(|| format!("cannot send the FRI command to {to}")),
+        }
+    }
+}

@@ -1,0 +1,409 @@
+//! The FRI driver process: the stack's plant on the real KUKA LWR 4+, a drop-in replacement
+//! for the simulated plant.
+//!
+//! The KRC is the clock. For each measurement (MSR) the driver
+//! 1. steps the start/stop handshake ([`handshake`]),
+//! 2. passes the newest twist command through the plant's [`CommandGate`],
+//! 3. answers with exactly one command (CMD) to the measurement's sender (the newest one,
+//!    when the driver has fallen behind and several wait): the setpoint mirrored while the
+//!    KRC does not execute commands, the admitted twist integrated into the commanded frame
+//!    or joints while it does ([`commander`]),
+//! 4. publishes the robot state and the link diagnostics ([`report`]).
+//!
+//! The answer goes out before anything is published, so the controller's wake-up never adds
+//! to the KRC's latency. The command computed from state `k` arrives during cycle `k` and is
+//! applied in cycle `k + 1`, fresh by the gate's rule. A driver that loses its controller
+//! keeps answering with a hold, so the robot stays controlled and still.
+
+pub mod commander;
+pub mod config;
+pub mod handshake;
+pub mod link;
+pub mod motion;
+pub mod report;
+
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use iceoryx2::node::Node;
+use runtime::gate::{Admitted, CommandGate};
+use runtime::ipc::{Inbox, Outbox, Service, TopicKind};
+use runtime::{signals, ClockMode};
+use shared_types::{status, LinkDiagnostics, RobotState, Topics, TwistCommand};
+
+use crate::krc::{describe_fault_code, quality_name};
+
+pub use config::{
+    CartImpedance, CartMirror, DriverArgs, DriverOptions, KrcWrenchFrame, Mode, MotionLimits,
+    TauZSource, Timeouts,
+};
+pub use handshake::{LinkFault, Phase};
+
+use commander::{idle, Commander};
+use handshake::{Event, Handshake, HandshakeTimeouts};
+use link::{Link, Received};
+use report::{link_diagnostics, measure, robot_state, LinkCounts, WrenchReading};
+
+/// After a failure, how long the driver keeps answering (start request lowered, setpoint
+/// mirrored) before it exits: long enough for the KRL program to see the acknowledgement and
+/// for every subscriber to see the diagnostics that name the fault.
+const FAILURE_GRACE: Duration = Duration::from_millis(200);
+
+/// While stopping, how long a silent KRC is waited for (at least three of its cycles).
+const STOPPING_SILENCE: Duration = Duration::from_millis(100);
+
+/// What a run did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DriverSummary {
+    /// Measurements answered.
+    pub cycles: u64,
+    /// Of those, cycles in command mode.
+    pub commanded_cycles: u64,
+    /// Datagrams refused as malformed.
+    pub malformed: u64,
+    /// Measurements passed over unanswered because a newer one was already waiting (the
+    /// driver had fallen behind; the KRC had closed their cycles).
+    pub skipped: u64,
+    /// Cycles held for want of a fresh command.
+    pub missed: u64,
+    /// Commands clamped.
+    pub clamped: u64,
+    /// Commands rejected.
+    pub rejected: u64,
+}
+
+/// A driver with its FRI port bound, ready to run.
+#[derive(Debug)]
+pub struct Driver {
+    options: DriverOptions,
+    link: Link,
+}
+
+impl Driver {
+    /// Checks the options and binds the FRI port.
+    pub fn bind(options: DriverOptions) -> Result<Self> {
+        options.validate()?;
+        let link = Link::bind(options.bind, options.wait)?;
+        Ok(Driver { options, link })
+    }
+
+    /// The bound FRI address (with the port picked, if 0 was asked for).
+    pub fn local_addr(&self) -> Result<SocketAddr> {
+        self.link.local_addr()
+    }
+
+    /// Runs until `stop` returns true and the KRC is back in monitor mode (`Ok`), or until
+    /// the link fails (`Err`, naming why).
+    pub fn run(self, stop: &dyn Fn() -> bool) -> Result<DriverSummary> {
+        Loop::open(self)?.run(stop)
+    }
+}
+
+/// The driver's state between measurements.
+struct Loop {
+    /// Kept for the ports' lifetime: the node is what other processes see as alive.
+    _node: Node<Service>,
+    options: DriverOptions,
+    link: Link,
+    states: Outbox<RobotState>,
+    diagnostics: Outbox<LinkDiagnostics>,
+    commands: Inbox<TwistCommand>,
+    handshake: Handshake,
+    gate: CommandGate,
+    commander: Commander,
+    reading: WrenchReading,
+    newest: Option<TwistCommand>,
+    last: Admitted,
+    last_state: Option<RobotState>,
+    last_fallback: u32,
+    failed_at: Option<Instant>,
+    /// The KRC's cycle, as the last measurement announced it, s.
+    cycle_s: Option<f64>,
+    /// When the first measurement came: time 0 of the published stamps.
+    first_msr_at: Option<Instant>,
+    summary: DriverSummary,
+    started: Instant,
+}
+
+impl Loop {
+    fn open(driver: Driver) -> Result<Self> {
+        let Driver { options, link } = driver;
+        let topics = Topics::new(&options.instance);
+        let node = runtime::ipc::node("fri-driver", &options.instance)?;
+        let states = Outbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?;
+        let diagnostics = Outbox::open(&node, &topics.link_diagnostics(), TopicKind::Cyclic)?;
+        let commands = Inbox::open(&node, &topics.twist_command(), TopicKind::Cyclic)?;
+        let handshake = Handshake::new(
+            options.mode.strategy(),
+            HandshakeTimeouts {
+                command: options.timeouts.command,
+                stop: options.timeouts.stop,
+            },
+        );
+        Ok(Loop {
+            gate: CommandGate::new(options.gate),
+            commander: Commander::new(
+                options.mode,
+                options.mounting,
+                options.impedance,
+                options.motion,
+                options.cart_mirror,
+            ),
+            reading: WrenchReading {
+                frame: options.krc_wrench_frame,
+                tau_z: options.tau_z_source,
+            },
+            _node: node,
+            options,
+            link,
+            states,
+            diagnostics,
+            commands,
+            handshake,
+            newest: None,
+            last: idle(),
+            last_state: None,
+            last_fallback: 0,
+            failed_at: None,
+            cycle_s: None,
+            first_msr_at: None,
+            summary: DriverSummary::default(),
+            started: Instant::now(),
+        })
+    }
+
+    fn run(mut self, stop: &dyn Fn() -> bool) -> Result<DriverSummary> {
+        let addr = self.link.local_addr()?;
+        tracing::info!(
+            instance = %self.options.instance,
+            "FRI driver listening on {addr}, {} mode",
+            self.options.mode.name()
+        );
+        let mut last_msr: Option<Instant> = None;
+        let outcome = loop {
+            let stopping = stop();
+            let Some(received) = self.link.receive()? else {
+                if let Some(end) = self.on_silence(last_msr, stopping, addr) {
+                    break end;
+                }
+                continue;
+            };
+            last_msr = Some(received.at);
+            self.cycle(&received, stopping)?;
+            if let Some(end) = self.finished() {
+                break end;
+            }
+        };
+        self.publish_last_state();
+        self.summary.malformed = self.link.malformed();
+        self.summary.skipped = self.link.skipped();
+        self.summary.missed = self.gate.missed;
+        self.summary.clamped = self.gate.clamped;
+        self.summary.rejected = self.gate.rejected;
+        tracing::info!(summary = ?self.summary, "FRI driver stopped");
+        outcome.map(|()| self.summary)
+    }
+
+    /// No measurement for a short while: stop, fail, or keep waiting.
+    fn on_silence(
+        &mut self,
+        last_msr: Option<Instant>,
+        stopping: bool,
+        addr: SocketAddr,
+    ) -> Option<Result<()>> {
+        // A late subscriber gets the newest state on the refresh, even while the robot is quiet.
+        if let Err(e) = self.states.refresh() {
+            return Some(Err(e));
+        }
+        let timeouts = self.options.timeouts;
+        match last_msr {
+            None if stopping => Some(Ok(())),
+            None if self.started.elapsed() > timeouts.first_measurement => {
+                Some(Err(anyhow::anyhow!(
+                    "no FRI measurement on {addr} within {:.1} s: is the KRL program running \
+                 (friOpen), and does the KRC's FRI configuration send to this computer's \
+                 address and port {}?",
+                    timeouts.first_measurement.as_secs_f64(),
+                    addr.port()
+                )))
+            }
+            None => None,
+            // Once stopping, a silent KRC is one that was stopped too (a launcher stops all its
+            // services at once): there is nothing left to wait for.
+            Some(at)
+                if (stopping || self.handshake.finished())
+                    && at.elapsed() > self.stopping_silence() =>
+            {
+                tracing::info!(
+                    "the KRC fell silent ({} ms) while stopping",
+                    at.elapsed().as_millis()
+                );
+                Some(self.outcome().unwrap_or(Ok(())))
+            }
+            Some(at) if at.elapsed() > timeouts.link => {
+                let silent_ms = at.elapsed().as_millis();
+                Some(Err(anyhow::anyhow!(
+                    "FRI measurements stopped: none for {silent_ms} ms (link timeout {} ms); \
+                     the KRC or the network is down, or the KRL program closed FRI",
+                    timeouts.link.as_millis()
+                )))
+            }
+            Some(_) => None,
+        }
+    }
+
+    /// One measurement: handshake, command, answer, publish.
+    fn cycle(&mut self, received: &Received, stopping: bool) -> Result<()> {
+        let msr = &received.msr;
+        self.cycle_s = commander::cycle_time(msr).or(self.cycle_s);
+        // Plant time starts with the first measurement, as the simulated plant's at cycle 0.
+        let first = *self.first_msr_at.get_or_insert(received.at);
+        let elapsed = received.at.saturating_duration_since(first);
+        let now_s = elapsed.as_secs_f64();
+        let stamp_ns = u64::try_from(elapsed.as_nanos()).unwrap_or(u64::MAX);
+        if let Some(event) = self.handshake.step(msr, now_s, stopping) {
+            self.log(event, msr);
+        }
+        self.handshake
+            .motion_at_rest(self.commander.twist() == motion::TcpTwist::zero());
+        if let Some(command) = self.commands.latest()? {
+            self.newest = Some(command);
+        }
+        let seq = self.summary.cycles;
+        let measured = measure(msr, &self.options.mounting, &self.reading);
+        // The state reports what moved the robot into this measurement: last cycle's decision.
+        let base_rotation = self.options.mounting.base_in_world.rotation;
+        let state = robot_state(
+            seq,
+            stamp_ns,
+            &measured,
+            &self.commander.twist().rotated(&base_rotation),
+            &self.last,
+            &self.gate,
+        );
+        let (cmd, admitted) = self.commander.next(
+            msr,
+            &measured,
+            &self.handshake,
+            self.newest.as_ref(),
+            seq,
+            &mut self.gate,
+        );
+        self.link.answer(msr, received.from, cmd)?;
+        self.states.send(state)?;
+        let counts = LinkCounts {
+            malformed: self.link.malformed(),
+            commands_missed: self.gate.missed,
+            last_fallback: self.last_fallback,
+        };
+        self.diagnostics
+            .send(link_diagnostics(seq, stamp_ns, msr, &counts))?;
+        if self.handshake.commanding() {
+            self.summary.commanded_cycles += 1;
+        }
+        self.last = admitted;
+        self.last_state = Some(state);
+        self.summary.cycles += 1;
+        Ok(())
+    }
+
+    fn log(&mut self, event: Event, msr: &crate::codec::Msr) {
+        match event {
+            Event::AcknowledgingFault(code) => tracing::warn!(
+                "a KRC fault is pending from an earlier run: {} (fault {code}); acknowledging \
+                 it before requesting the start",
+                describe_fault_code(code)
+            ),
+            Event::Requesting => tracing::info!("KRC fault cleared; requesting the start"),
+            Event::Commanding(waited_s) => tracing::info!(
+                "KRC in command mode ({}) after {waited_s:.2} s, quality {}",
+                self.options.mode.name(),
+                quality_name(msr.intf.quality)
+            ),
+            Event::Stopping => {
+                tracing::info!("stop requested: asking the KRC to leave command mode")
+            }
+            Event::Stopped => tracing::info!("KRC in monitor mode"),
+            Event::StopTimedOut => tracing::warn!(
+                "KRC still in command mode {:.1} s after the stop request; stopping anyway",
+                self.options.timeouts.stop.as_secs_f64()
+            ),
+            Event::Failed(fault) => {
+                tracing::error!(
+                    "{fault}; answering with the start request lowered for {} ms, then exiting",
+                    FAILURE_GRACE.as_millis()
+                );
+                let code = fault.fallback_code();
+                if code != 0 {
+                    self.last_fallback = code;
+                }
+                self.failed_at = Some(Instant::now());
+            }
+        }
+    }
+
+    /// How long a KRC that falls silent while stopping is waited for.
+    fn stopping_silence(&self) -> Duration {
+        let cycles = Duration::from_secs_f64(3.0 * self.cycle_s.unwrap_or(0.0));
+        STOPPING_SILENCE.max(cycles)
+    }
+
+    /// How the handshake ended, once it has.
+    fn outcome(&self) -> Option<Result<()>> {
+        match self.handshake.phase() {
+            Phase::Stopped => Some(Ok(())),
+            Phase::Failed(fault) => Some(Err(anyhow::Error::new(fault))),
+            _ => None,
+        }
+    }
+
+    /// Whether to leave the loop now, and how.
+    fn finished(&self) -> Option<Result<()>> {
+        match self.handshake.phase() {
+            Phase::Stopped => Some(Ok(())),
+            Phase::Failed(_) if self.failed_at.is_some_and(|t| t.elapsed() >= FAILURE_GRACE) => {
+                self.outcome()
+            }
+            _ => None,
+        }
+    }
+
+    /// Tells the others that this was the last state, held still.
+    fn publish_last_state(&mut self) {
+        if let Some(mut state) = self.last_state {
+            state.seq += 1;
+            state.status = status::HOLDING | status::SHUTTING_DOWN;
+            state.tcp_twist = Default::default();
+            if let Err(e) = self.states.send(state) {
+                tracing::warn!("cannot publish the last state: {e:#}");
+            }
+        }
+    }
+}
+
+/// The driver process: start-up, then the loop until a termination signal (with the KRC
+/// back in monitor mode) or a link failure.
+pub fn main_with(args: DriverArgs) -> Result<()> {
+    let started = runtime::service::start("fri-driver", &args.service)?;
+    if args.service.clock == ClockMode::Lockstep {
+        tracing::warn!(
+            "the FRI driver runs on the KRC's clock: --clock lockstep has no effect on it \
+             (run the stack with --clock realtime)"
+        );
+    }
+    let options = DriverOptions::from_args(&args, &started.task.task.limits)?;
+    if options.wait == link::Wait::Spin {
+        if args.service.cpu.is_none() {
+            tracing::warn!("--wait spin without --cpu: the driver spins on a shared CPU");
+        }
+        if args.service.rt_priority > 0 && args.service.clock == ClockMode::Realtime {
+            tracing::warn!(
+                "--wait spin under SCHED_FIFO: the kernel throttles real-time tasks that never \
+                 sleep (sched_rt_runtime_us); spin at normal priority on an isolated CPU"
+            );
+        }
+    }
+    Driver::bind(options)?.run(&signals::stop_requested)?;
+    Ok(())
+}

@@ -1,0 +1,162 @@
+//! The link's failures: lost answers, damaged datagrams, a KRC that is not there or never
+//! grants command mode. Each must end in a message that says what happened.
+
+use std::net::UdpSocket;
+use std::time::Duration;
+
+use fri_driver::codec::{Msr, MSR_SIZE};
+use fri_driver::driver::{DriverOptions, Timeouts};
+use fri_driver::krc::{FallbackReason, FaultConfig, KrcConfig, Schedule};
+
+use crate::harness::{driver_options, instance, lenient_config, realtime, Probe, Stack};
+
+#[test]
+fn a_drop_burst_makes_the_krc_fall_back_and_the_driver_report_why() {
+    let _slot = realtime();
+    let name = instance("burst");
+    let mut probe = Probe::open(&name);
+    // 60 answers lost in a row from cycle 400: far more than the 10 the thresholds allow.
+    let config = KrcConfig {
+        faults: FaultConfig {
+            drop_answers: Schedule::Burst {
+                start_cycle: 400,
+                count: 60,
+            },
+            ..FaultConfig::default()
+        },
+        ..lenient_config()
+    };
+    let stack = Stack::start(driver_options(&name), config, 20_000);
+    probe.until_commanding();
+    let fallen = probe.until_diagnostics(Duration::from_secs(3), "the fallback reported", |d| {
+        d.last_fallback != 0
+    });
+    assert_eq!(fallen.last_fallback, 1, "{fallen:?}");
+    assert_eq!(fallen.state, 1, "monitor mode: {fallen:?}");
+
+    let ended = stack.wait_for_driver(Duration::from_secs(3));
+    let err = ended.driver.expect_err("the driver must fail").to_string();
+    assert!(
+        err.starts_with("KRC left command mode: communication quality fell below BAD (fault 1)"),
+        "{err}"
+    );
+    assert!(err.contains("quality UNACCEPTABLE"), "{err}");
+    let fallbacks = ended.emulator.fallbacks();
+    assert_eq!(fallbacks.len(), 1, "{fallbacks:?}");
+    assert!(matches!(
+        fallbacks[0].reason,
+        FallbackReason::QualityTooLow { .. }
+    ));
+    // The driver lowered its start request before leaving: the fault is acknowledged and the
+    // drives are back on, in monitor mode.
+    assert!(ended.emulator.drives_powered(), "fault still pending");
+    assert!(ended.emulator.counters().dropped_by_fault >= 1);
+}
+
+#[test]
+fn malformed_datagrams_are_counted_and_ignored() {
+    let _slot = realtime();
+    let name = instance("malformed");
+    let mut probe = Probe::open(&name);
+    // One measurement in 50 damaged on the way out.
+    let config = KrcConfig {
+        faults: FaultConfig {
+            corrupt_msr: Schedule::Random { probability: 0.02 },
+            seed: 7,
+            ..FaultConfig::default()
+        },
+        ..lenient_config()
+    };
+    let stack = Stack::start(driver_options(&name), config, 20_000);
+    probe.until_commanding();
+    // And junk from elsewhere: too short, too long, the right size with a wrong id, and a
+    // measurement with a NaN in it.
+    let junk = UdpSocket::bind("127.0.0.1:0").expect("junk socket");
+    let mut nan = Msr::default().to_bytes().expect("encodes");
+    nan[216..220].copy_from_slice(&f32::NAN.to_le_bytes());
+    let datagrams: [Vec<u8>; 4] = [
+        vec![0x06, 0x20],
+        vec![0; 1500],
+        vec![0xAB; MSR_SIZE],
+        nan.to_vec(),
+    ];
+    for round in 0..5 {
+        for d in &datagrams {
+            junk.send_to(d, stack.driver_addr).expect("send junk");
+        }
+        probe.drive([0.0; 3], Duration::from_millis(40 + round));
+    }
+    probe.drive([0.0; 3], Duration::from_millis(200));
+    let diagnostics = probe.last_diagnostics.expect("diagnostics");
+    assert_eq!(diagnostics.state, 2, "still commanding: {diagnostics:?}");
+    let before_stop = stack.snapshot().counters;
+    let ended = stack.stop(Duration::from_secs(3));
+    let summary = ended.driver.expect("a clean stop");
+    let counters = ended.emulator.counters();
+    assert!(before_stop.corrupted_sent > 0, "{before_stop:?}");
+    // Every damaged datagram was counted, and none was answered. (The emulator runs on for a
+    // few cycles after the driver stops; those it damages reach no one.)
+    let expected = before_stop.corrupted_sent + 20..=counters.corrupted_sent + 20;
+    assert!(
+        expected.contains(&summary.malformed),
+        "{summary:?} {before_stop:?} {counters:?}"
+    );
+    assert_eq!(
+        counters.malformed, 0,
+        "the driver sent a bad datagram: {counters:?}"
+    );
+    assert!(diagnostics.malformed >= 20, "{diagnostics:?}");
+    assert!(
+        ended.emulator.fallbacks().is_empty(),
+        "{:?}",
+        ended.emulator.fallbacks()
+    );
+}
+
+#[test]
+fn without_a_krc_the_driver_gives_up_with_a_clear_message() {
+    let name = instance("no-krc");
+    let options = DriverOptions {
+        timeouts: Timeouts {
+            first_measurement: Duration::from_millis(300),
+            ..Timeouts::DEFAULT
+        },
+        ..driver_options(&name)
+    };
+    let driver = fri_driver::driver::Driver::bind(options).expect("binds");
+    let port = driver.local_addr().expect("address").port();
+    let err = driver.run(&|| false).expect_err("times out").to_string();
+    assert!(err.starts_with("no FRI measurement on 127.0.0.1:"), "{err}");
+    assert!(err.contains(&format!("port {port}")), "{err}");
+}
+
+#[test]
+fn a_krc_that_never_grants_command_mode_is_named() {
+    let _slot = realtime();
+    let name = instance("no-grant");
+    let options = DriverOptions {
+        timeouts: Timeouts {
+            command: Duration::from_millis(400),
+            ..Timeouts::DEFAULT
+        },
+        ..driver_options(&name)
+    };
+    // A KRL program that never gets round to friStart.
+    let config = KrcConfig {
+        good_cycles_to_command: 1_000_000,
+        ..lenient_config()
+    };
+    let stack = Stack::start(options, config, 20_000);
+    let ended = stack.wait_for_driver(Duration::from_secs(3));
+    let err = ended.driver.expect_err("times out").to_string();
+    assert!(
+        err.starts_with("KRC never reached command mode within 0.4 s: quality "),
+        "{err}"
+    );
+    assert!(err.contains("answer rate"), "{err}");
+    assert!(
+        err.contains("is the KRL program pushstack_fri running"),
+        "{err}"
+    );
+    assert_eq!(ended.emulator.counters().command_entries, 0);
+}

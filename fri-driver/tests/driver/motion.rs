@@ -1,0 +1,132 @@
+//! Command mode, and following (or not following) the controller's twist.
+
+use std::time::Duration;
+
+use fri_driver::codec::InterfaceState;
+use fri_driver::driver::Mode;
+use fri_driver::krc::Strategy;
+use shared_types::status;
+
+use crate::harness::{distance, driver_options, instance, lenient_config, realtime, Probe, Stack};
+
+/// Drives at 5 cm/s along the tool's y axis for 0.5 s and checks where the TCP went.
+fn follows_a_push(mode: Mode) {
+    let _slot = realtime();
+    let name = instance(match mode {
+        Mode::Cartesian => "follow-cart",
+        Mode::Joint => "follow-joint",
+    });
+    let mut probe = Probe::open(&name);
+    let options = fri_driver::driver::DriverOptions {
+        mode,
+        ..driver_options(&name)
+    };
+    let stack = Stack::start(options, lenient_config(), 20_000);
+    probe.until_commanding();
+    probe.listen(Duration::from_millis(20));
+    let start = probe.position();
+    let driven = probe.drive([0.0, 0.05, 0.0], Duration::from_millis(500));
+    // Let the motion ramp down and settle.
+    probe.listen(Duration::from_millis(100));
+    let end = probe.position();
+
+    // The default mounting yaws the tool by 0 in the world: tool y is world +y.
+    let moved = [end[0] - start[0], end[1] - start[1], end[2] - start[2]];
+    // 500 states were published; a loaded machine makes the probe miss some, and a late
+    // answer is a hold.
+    assert!(driven.answered > 200, "{driven:?}");
+    assert!(driven.applied * 2 > driven.answered, "{driven:?}");
+    assert!(driven.fastest_y > 0.045, "{driven:?}");
+    assert!(
+        (0.018..0.032).contains(&moved[1]),
+        "{mode:?}: moved {moved:?} for 25 mm along +y"
+    );
+    assert!(
+        moved[0].abs() < 1e-3 && moved[2].abs() < 1e-3,
+        "{mode:?}: {moved:?}"
+    );
+
+    let snapshot = stack.snapshot();
+    let ended = stack.stop(Duration::from_secs(3));
+    let summary = ended.driver.expect("a clean stop");
+    assert_eq!(ended.emulator.counters().command_entries, 1);
+    assert!(
+        ended.emulator.fallbacks().is_empty(),
+        "{:?}",
+        ended.emulator.fallbacks()
+    );
+    let expected = match mode {
+        Mode::Cartesian => Strategy::CartesianImpedance,
+        Mode::Joint => Strategy::JointPosition,
+    };
+    assert_eq!(ended.emulator.strategy(), expected);
+    assert!(summary.commanded_cycles > 500, "{summary:?}");
+    assert_eq!(summary.rejected, 0);
+    assert_eq!(summary.malformed, 0);
+    assert!(snapshot.counters.answers > 500, "{snapshot:?}");
+}
+
+#[test]
+fn cartesian_mode_reaches_command_mode_and_follows_a_twist() {
+    follows_a_push(Mode::Cartesian);
+}
+
+#[test]
+fn joint_mode_follows_a_twist_through_the_measured_jacobian() {
+    follows_a_push(Mode::Joint);
+}
+
+#[test]
+fn a_stale_controller_makes_the_driver_hold_while_it_keeps_answering() {
+    let _slot = realtime();
+    let name = instance("stale");
+    let mut probe = Probe::open(&name);
+    let stack = Stack::start(driver_options(&name), lenient_config(), 20_000);
+    probe.until_commanding();
+    probe.drive([0.0, 0.05, 0.0], Duration::from_millis(300));
+    let before = probe.last_diagnostics.expect("diagnostics");
+    // The controller falls silent. Three cycles later the gate holds; the motion ramps down
+    // within 5 ms at the default acceleration limit.
+    probe.listen(Duration::from_millis(150));
+    let held_at = probe.position();
+    let then = stack.snapshot().counters;
+    probe.listen(Duration::from_millis(300));
+    let held = probe.last_state.expect("a state");
+    let after = probe.last_diagnostics.expect("diagnostics");
+
+    assert!(
+        distance(held_at, held.tcp_pose.position) < 1e-5,
+        "the TCP moved while holding: {held_at:?} -> {:?}",
+        held.tcp_pose.position
+    );
+    assert_eq!(
+        held.status & (status::HOLDING | status::COMMAND_STALE),
+        status::HOLDING | status::COMMAND_STALE,
+        "{held:?}"
+    );
+    assert_eq!(held.tcp_twist.linear, [0.0; 3]);
+    // Every cycle since the silence (but the first three) held for want of a command.
+    assert!(
+        after.commands_missed + 10 >= before.commands_missed + (after.seq - before.seq),
+        "missed {} -> {} over cycles {} -> {}",
+        before.commands_missed,
+        after.commands_missed,
+        before.seq,
+        after.seq
+    );
+    // Still commanding, still answered: the robot is held, not dropped.
+    assert_eq!(after.state, 2);
+    let now = stack.snapshot();
+    assert_eq!(now.state, Some(InterfaceState::Command));
+    let (sent, answered) = (
+        now.counters.measurements - then.measurements,
+        now.counters.answers - then.answers,
+    );
+    assert!(
+        sent >= 100 && answered * 10 >= sent * 8,
+        "{answered} of {sent} measurements answered while holding"
+    );
+    let ended = stack.stop(Duration::from_secs(3));
+    ended.driver.expect("a clean stop");
+    assert!(ended.emulator.fallbacks().is_empty());
+}
