@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use runtime::ipc::{liveness, Inbox, Liveness};
 use runtime::ClockMode;
-use shared_types::{ObjectPoses, RobotState, TwistCommand};
+use shared_types::{LinkDiagnostics, ObjectPoses, RobotState, TwistCommand};
 
 /// A reason to stop the task.
 #[derive(Debug, Clone, PartialEq)]
@@ -107,12 +107,15 @@ pub struct Watch {
     states: Inbox<RobotState>,
     commands: Inbox<TwistCommand>,
     truth: Inbox<ObjectPoses>,
+    link: Inbox<LinkDiagnostics>,
     instance: String,
     limits: Limits,
     /// The newest state.
     pub last_state: Option<RobotState>,
     /// The newest ground truth.
     pub last_truth: Option<ObjectPoses>,
+    /// The newest link diagnostics (hardware driver only).
+    pub last_link: Option<LinkDiagnostics>,
     last_command: Option<TwistCommand>,
     last_change: Instant,
     last_liveness: Instant,
@@ -124,6 +127,7 @@ impl Watch {
         states: Inbox<RobotState>,
         commands: Inbox<TwistCommand>,
         truth: Inbox<ObjectPoses>,
+        link: Inbox<LinkDiagnostics>,
         instance: &str,
         limits: Limits,
     ) -> Self {
@@ -131,10 +135,12 @@ impl Watch {
             states,
             commands,
             truth,
+            link,
             instance: instance.to_string(),
             limits,
             last_state: None,
             last_truth: None,
+            last_link: None,
             last_command: None,
             last_change: Instant::now(),
             last_liveness: Instant::now(),
@@ -154,6 +160,9 @@ impl Watch {
         }
         if let Some(truth) = self.truth.latest()? {
             self.last_truth = Some(truth);
+        }
+        if let Some(link) = self.link.latest()? {
+            self.last_link = Some(link);
         }
         Ok(())
     }

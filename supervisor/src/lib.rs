@@ -46,9 +46,17 @@ pub enum Command {
         /// Instance name for the topics (default: a fresh one).
         #[arg(long)]
         instance: Option<String>,
-        /// Write the plant's per-cycle trace (CSV) here.
+        /// Write the plant's per-cycle trace (CSV) here (simulated plant only).
         #[arg(long)]
         trace: Option<PathBuf>,
+        /// `sim` (Rapier physics) or `fri` (the FRI driver: a KUKA LWR 4+ at `--krc`, or the
+        /// KRC emulator with the simulated physics when no address is given). The FRI link
+        /// runs on the wall clock.
+        #[arg(long, default_value = "sim", value_parser = ["sim", "fri"])]
+        plant: String,
+        /// Address of the robot controller (KRC) for `--plant fri`, e.g. 192.168.0.20:49938.
+        #[arg(long)]
+        krc: Option<std::net::SocketAddr>,
         /// Write the summary as JSON here.
         #[arg(long)]
         summary: Option<PathBuf>,
@@ -96,6 +104,17 @@ pub enum Command {
     /// (internal) The recorder service.
     #[command(hide = true)]
     Recorder(recorder::RecorderArgs),
+    /// (internal) The FRI driver service: the plant on a KUKA LWR 4+.
+    #[command(hide = true, name = "fri-driver")]
+    FriDriver(fri_driver::driver::DriverArgs),
+    /// (internal) The KRC emulator, with the simulated physics.
+    #[command(hide = true, name = "krc-sim")]
+    KrcSim(fri_driver::krc_sim::KrcSimArgs),
+}
+
+/// Whether `--clock` was written on the command line (the FRI plant defaults to realtime).
+fn clock_given() -> bool {
+    std::env::args().any(|a| a == "--clock" || a.starts_with("--clock="))
 }
 
 /// The folder of a file (the current one for a bare name).
@@ -125,6 +144,10 @@ pub fn main_with(cli: Cli) -> ExitCode {
         Command::Plant(args) => runtime::service::exit_code(sim_plant::main_with(args)),
         Command::Controller(args) => runtime::service::exit_code(controller::main_with(args)),
         Command::Recorder(args) => runtime::service::exit_code(recorder::main_with(args)),
+        Command::FriDriver(args) => {
+            runtime::service::exit_code(fri_driver::driver::main_with(args))
+        }
+        Command::KrcSim(args) => runtime::service::exit_code(fri_driver::krc_sim::main_with(args)),
         Command::Plot { run, out, task } => match plot(&run, out, task) {
             Ok(files) => {
                 for file in files {
@@ -164,6 +187,8 @@ pub fn main_with(cli: Cli) -> ExitCode {
             summary,
             cpu,
             record,
+            plant,
+            krc,
             quiet,
             json,
         } => {
@@ -193,8 +218,27 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 service_exe: None,
                 cpu,
                 record: None,
+                plant: run::PlantChoice::Sim,
             };
             let mut options = options;
+            if plant == "fri" {
+                if clock == ClockMode::Lockstep && !clock_given() {
+                    options.clock = ClockMode::Realtime;
+                } else if clock == ClockMode::Lockstep {
+                    eprintln!("error: the FRI link runs on the wall clock: use --clock realtime with --plant fri");
+                    return ExitCode::from(EXIT_BAD_INPUT);
+                }
+                if options.trace.is_some() {
+                    eprintln!(
+                        "error: --trace records the simulated plant; use --record with --plant fri"
+                    );
+                    return ExitCode::from(EXIT_BAD_INPUT);
+                }
+                options.plant = run::PlantChoice::Fri(krc);
+            } else if krc.is_some() {
+                eprintln!("error: --krc needs --plant fri");
+                return ExitCode::from(EXIT_BAD_INPUT);
+            }
             options.record = record.map(|path| {
                 if path.as_os_str().is_empty() {
                     PathBuf::from("run.mcap")

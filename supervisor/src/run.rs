@@ -32,6 +32,36 @@ pub struct RunOptions {
     pub cpu: Option<usize>,
     /// Record every topic to this MCAP file.
     pub record: Option<PathBuf>,
+    /// Which plant runs the robot.
+    pub plant: PlantChoice,
+}
+
+/// The plant behind the stack.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum PlantChoice {
+    /// The simulated plant (Rapier physics).
+    #[default]
+    Sim,
+    /// The FRI driver, talking to a KUKA robot controller at this address, or to the KRC
+    /// emulator (with the simulated physics) started on loopback when none is given.
+    Fri(Option<std::net::SocketAddr>),
+}
+
+impl PlantChoice {
+    /// The service whose node is the plant.
+    fn service(&self) -> &'static str {
+        match self {
+            PlantChoice::Sim => "plant",
+            PlantChoice::Fri(_) => "fri-driver",
+        }
+    }
+}
+
+/// A UDP port free on loopback right now, for one stack's FRI link.
+fn free_udp_port() -> Result<u16> {
+    let socket =
+        std::net::UdpSocket::bind(("127.0.0.1", 0)).context("no free UDP port on loopback")?;
+    Ok(socket.local_addr()?.port())
 }
 
 /// A CPU other than the one the lockstep services were given (`--cpu N` in their
@@ -85,6 +115,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         Inbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?,
         Inbox::open(&node, &topics.twist_command(), TopicKind::Cyclic)?,
         Inbox::open(&node, &topics.object_poses(), TopicKind::Cyclic)?,
+        Inbox::open(&node, &topics.link_diagnostics(), TopicKind::Cyclic)?,
         &instance,
         Limits::for_clock(options.clock),
     );
@@ -136,7 +167,42 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
             anyhow::bail!("the recorder did not come up within 10 s");
         }
     }
-    services.launch("plant", &spec, &plant_extra)?;
+    match &options.plant {
+        PlantChoice::Sim => services.launch("plant", &spec, &plant_extra)?,
+        PlantChoice::Fri(krc) => {
+            // The driver binds its port first; then the emulator, if any, starts sending.
+            let (bind, port) = match krc {
+                Some(addr) => (None, addr.port()),
+                None => (Some("127.0.0.1".to_string()), free_udp_port()?),
+            };
+            let mut driver_args = vec![
+                "--rt-priority".to_string(),
+                "80".to_string(),
+                "--port".to_string(),
+                port.to_string(),
+            ];
+            if let Some(bind) = bind {
+                driver_args.extend(["--bind".to_string(), bind]);
+            }
+            services.launch("fri-driver", &spec, &driver_args)?;
+            if krc.is_none() {
+                let args = [
+                    "--task".to_string(),
+                    task_file.display().to_string(),
+                    "--clock".to_string(),
+                    "realtime".to_string(),
+                    "--port".to_string(),
+                    port.to_string(),
+                    "--rt-priority".to_string(),
+                    "90".to_string(),
+                    // The real thresholds are not public; on a shared machine the strict
+                    // defaults trip over scheduling hiccups a lab PC would not have.
+                    "--lenient-quality".to_string(),
+                ];
+                services.launch_with("krc-sim", &spec, &args)?;
+            }
+        }
+    }
     services.launch("controller", &spec, &controller_extra)?;
     let mut reporter = Reporter::new(options.verbosity);
     reporter.line(&format!(
@@ -168,16 +234,26 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
                 signal: signals::stop_signal(),
             })
         } else if let Some((service, status)) = services.poll_exited() {
+            // A driver that stops because the robot controller left command mode says why
+            // in its link diagnostics.
+            let _ = watch.poll();
+            let why = match watch.last_link.map(|l| l.last_fallback) {
+                Some(code) if code != 0 && service == "fri-driver" => format!(
+                    "; the KRC left command mode: {}",
+                    fri_driver::krc::describe_fault_code(code as u16)
+                ),
+                _ => String::new(),
+            };
             Some(Fault::Exited {
                 service,
-                status: status.to_string(),
+                status: format!("{status}{why}"),
             })
         } else if watch.plant_time() > task.task.timeout {
             Some(Fault::TaskTimeout {
                 seconds: task.task.timeout,
             })
         } else {
-            watch.check(&["plant", "controller"])?
+            watch.check(&[options.plant.service(), "controller"])?
         };
         if let Some(fault) = fault {
             // Said the moment it is seen; the safe stop follows.
@@ -281,7 +357,9 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         }
         None => (f64::NAN, f64::NAN, false, [f64::NAN; 2]),
     };
-    if failure.is_none() && !goal_met {
+    // A real robot has no ground truth: there the task succeeds when its actions do.
+    let judged = !matches!(options.plant, PlantChoice::Fri(Some(_)));
+    if failure.is_none() && judged && !goal_met {
         failure = Some(if final_pose.is_none() {
             "no ground truth received from the plant".to_string()
         } else {

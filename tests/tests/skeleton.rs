@@ -103,6 +103,7 @@ fn two_stacks_run_at_the_same_time_without_interfering() {
                 service_exe: Some(exe.clone()),
                 cpu: None,
                 record: None,
+                plant: supervisor::run::PlantChoice::Sim,
             };
             let task = task.clone();
             std::thread::spawn(move || run(&task, &options).expect("stack runs"))
