@@ -138,6 +138,22 @@ fn plot(
     plots::plot_run_with(&recording, &out.unwrap_or_else(|| beside(run)), &options)
 }
 
+/// Print the files a command wrote, one per line, or its error.
+fn list_files(result: anyhow::Result<Vec<PathBuf>>) -> ExitCode {
+    match result {
+        Ok(files) => {
+            for file in files {
+                println!("{}", file.display());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(EXIT_BAD_INPUT)
+        }
+    }
+}
+
 /// Run the command line.
 pub fn main_with(cli: Cli) -> ExitCode {
     match cli.command {
@@ -148,32 +164,10 @@ pub fn main_with(cli: Cli) -> ExitCode {
             runtime::service::exit_code(fri_driver::driver::main_with(args))
         }
         Command::KrcSim(args) => runtime::service::exit_code(fri_driver::krc_sim::main_with(args)),
-        Command::Plot { run, out, task } => match plot(&run, out, task) {
-            Ok(files) => {
-                for file in files {
-                    println!("{}", file.display());
-                }
-                ExitCode::SUCCESS
-            }
-            Err(e) => {
-                eprintln!("error: {e:#}");
-                ExitCode::from(EXIT_BAD_INPUT)
-            }
-        },
+        Command::Plot { run, out, task } => list_files(plot(&run, out, task)),
         Command::Csv { run, out } => {
             let dir = out.unwrap_or_else(|| beside(&run));
-            match recorder::read_run(&run).and_then(|r| recorder::export_csv(&r, &dir)) {
-                Ok(files) => {
-                    for file in files {
-                        println!("{}", file.display());
-                    }
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("error: {e:#}");
-                    ExitCode::from(EXIT_BAD_INPUT)
-                }
-            }
+            list_files(recorder::read_run(&run).and_then(|r| recorder::export_csv(&r, &dir)))
         }
         Command::DefaultTask => {
             print!("{}", shared_types::schema::DEFAULT_TASK_TOML);
