@@ -14,7 +14,7 @@ use std::time::Duration;
 
 use anyhow::{anyhow, Context, Result};
 use iceoryx2::node::{Node, NodeBuilder, NodeState, NodeView};
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -231,15 +231,14 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
     }
 
     /// Sleep until a sender notifies or `timeout` passes. Returns whether a notification came.
-    /// A signal cuts the wait short (the caller checks [`crate::signals::stop_requested`]).
+    /// A signal cuts the wait short and counts as no notification: the caller checks
+    /// [`crate::signals::stop_requested`], and a SIGSTOP/SIGCONT pair (a debugger, a job
+    /// control stop) is no reason to fail.
     pub fn wait(&self, timeout: Duration) -> Result<bool> {
         let mut woken = false;
         match self.listener.timed_wait(|_| woken = true, timeout) {
             Ok(_) => Ok(woken),
-            Err(e) if crate::signals::stop_requested() => {
-                tracing::debug!("wait on `{}` interrupted: {e:?}", self.topic);
-                Ok(false)
-            }
+            Err(ListenerWaitError::InterruptSignal) => Ok(false),
             Err(e) => Err(anyhow!("cannot wait on `{}`: {e:?}", self.topic)),
         }
     }
