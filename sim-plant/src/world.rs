@@ -7,7 +7,7 @@
 //! passive compliance of the paper's sponge and of a real sensor. What the sensor reports is the
 //! spring-damper wrench, i.e. the wrench the environment applies to the tool in steady state.
 //!
-//! Solver settings follow what pushing needs (see the project's notes on Rapier): Coulomb
+//! Solver settings follow what pushing needs: Coulomb
 //! friction (the default model produces no tangential impulses, so off-centre pushes would not
 //! turn anything), no contact recycling (it froze contact points while the tool slid along a
 //! face), no sleeping, no CCD. With these, runs are bit-identical run to run.
