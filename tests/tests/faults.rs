@@ -94,26 +94,32 @@ fn twenty_controller_kills_at_random_moments_all_stop_the_robot() {
     assert_eq!(stopped, 20);
 }
 
-#[test]
-fn killing_the_plant_ends_the_task_and_the_next_start_needs_no_cleanup() {
-    let mut run = LiveRun::start("kill-plant", &["--clock", "realtime"]);
+/// Kill the plant during the translate phase; the supervisor must name it.
+fn kill_plant(clock: &str) {
+    let mut run = LiveRun::start("kill-plant", &["--clock", clock]);
     run.wait_for_line("phase 2/4: translate", STARTUP)
         .expect("translate started");
     let pid = run.service_pid("plant").expect("plant running");
     signal(pid, libc::SIGKILL);
     let killed_at = Instant::now();
     let named_at = run
-        .wait_for_line("FAULT: the plant", Duration::from_secs(10))
+        .wait_for_line("FAULT: the plant", Duration::from_secs(15))
         .expect("the supervisor names the plant");
     eprintln!(
-        "plant kill named after {} µs",
+        "{clock}: plant kill named after {} µs",
         named_at.saturating_duration_since(killed_at).as_micros()
     );
     let instance = run.instance.clone();
     let (code, out) = run.finish();
     assert_eq!(code, Some(1), "{out}");
     assert!(no_services_left(&instance), "services left running");
-    // The killed plant left its shared memory behind; a fresh start must just work.
+}
+
+#[test]
+fn killing_the_plant_ends_the_task_and_the_next_start_needs_no_cleanup() {
+    kill_plant("realtime");
+    kill_plant("lockstep");
+    // The killed plants left their shared memory behind; a fresh start must just work.
     let dir = scratch("after-kill");
     let again = run_cli(&dir, None, &[]);
     assert_eq!(
@@ -127,17 +133,24 @@ fn killing_the_plant_ends_the_task_and_the_next_start_needs_no_cleanup() {
 
 #[test]
 fn killing_the_supervisor_stops_every_service() {
-    let mut run = LiveRun::start("kill-supervisor", &["--clock", "realtime"]);
-    run.wait_for_line("phase 2/4: translate", STARTUP)
-        .expect("translate started");
-    let instance = run.instance.clone();
-    assert!(run.service_pid("plant").is_some() && run.service_pid("controller").is_some());
-    signal(run.child.id() as i32, libc::SIGKILL);
-    let _ = run.finish();
-    assert!(
-        no_services_left(&instance),
-        "services outlived the supervisor"
-    );
+    for clock in ["realtime", "lockstep"] {
+        let mut run = LiveRun::start("kill-supervisor", &["--clock", clock]);
+        run.wait_for_line("phase 2/4: translate", STARTUP)
+            .expect("translate started");
+        let instance = run.instance.clone();
+        let plant = run.service_pid("plant");
+        let controller = run.service_pid("controller");
+        signal(run.child.id() as i32, libc::SIGKILL);
+        let _ = run.finish();
+        assert!(
+            plant.is_some() && controller.is_some(),
+            "{clock}: services were running"
+        );
+        assert!(
+            no_services_left(&instance),
+            "{clock}: services outlived the supervisor"
+        );
+    }
 }
 
 #[test]
