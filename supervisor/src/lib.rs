@@ -41,8 +41,9 @@ pub enum Command {
         /// block 0.3 m, starting 4 cm off-centre.
         task: Option<PathBuf>,
         /// `lockstep` (deterministic, as fast as possible) or `realtime` (1 kHz wall clock).
-        #[arg(long, default_value = "lockstep")]
-        clock: ClockMode,
+        /// Default: lockstep on the simulated plant, realtime on the FRI plant.
+        #[arg(long)]
+        clock: Option<ClockMode>,
         /// Instance name for the topics (default: a fresh one).
         #[arg(long)]
         instance: Option<String>,
@@ -110,11 +111,6 @@ pub enum Command {
     /// (internal) The KRC emulator, with the simulated physics.
     #[command(hide = true, name = "krc-sim")]
     KrcSim(fri_driver::krc_sim::KrcSimArgs),
-}
-
-/// Whether `--clock` was written on the command line (the FRI plant defaults to realtime).
-fn clock_given() -> bool {
-    std::env::args().any(|a| a == "--clock" || a.starts_with("--clock="))
 }
 
 /// The folder of a file (the current one for a bare name).
@@ -198,6 +194,12 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 },
                 None => default_task(),
             };
+            let fri = plant == "fri";
+            let clock = clock.unwrap_or(if fri {
+                ClockMode::Realtime
+            } else {
+                ClockMode::Lockstep
+            });
             let options = run::RunOptions {
                 clock,
                 instance,
@@ -215,10 +217,8 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 plant: run::PlantChoice::Sim,
             };
             let mut options = options;
-            if plant == "fri" {
-                if clock == ClockMode::Lockstep && !clock_given() {
-                    options.clock = ClockMode::Realtime;
-                } else if clock == ClockMode::Lockstep {
+            if fri {
+                if clock == ClockMode::Lockstep {
                     eprintln!("error: the FRI link runs on the wall clock: use --clock realtime with --plant fri");
                     return ExitCode::from(EXIT_BAD_INPUT);
                 }
