@@ -13,12 +13,12 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Bumped whenever any message layout changes; part of every type name.
-pub const LAYOUT_VERSION: u32 = 1;
+pub const LAYOUT_VERSION: u32 = 2;
 
 /// Position and orientation of a frame.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pushstack.Pose.v1")]
+#[type_name("pushstack.Pose.v2")]
 pub struct Pose {
     /// Origin in the parent frame, m.
     pub position: [f64; 3],
@@ -38,7 +38,7 @@ impl Default for Pose {
 /// Linear and angular velocity.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pushstack.Twist.v1")]
+#[type_name("pushstack.Twist.v2")]
 pub struct Twist {
     /// m/s.
     pub linear: [f64; 3],
@@ -49,12 +49,29 @@ pub struct Twist {
 /// Force then torque: the wrench the environment applies to the end-effector.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pushstack.Wrench.v1")]
+#[type_name("pushstack.Wrench.v2")]
 pub struct Wrench {
     /// N.
     pub force: [f64; 3],
     /// N·m, about the frame's origin.
     pub torque: [f64; 3],
+}
+
+impl Wrench {
+    /// The six components in the order Fx, Fy, Fz, Tx, Ty, Tz.
+    pub fn components(&self) -> [f64; 6] {
+        let [fx, fy, fz] = self.force;
+        let [tx, ty, tz] = self.torque;
+        [fx, fy, fz, tx, ty, tz]
+    }
+
+    /// A wrench from its components in the order of [`Wrench::components`].
+    pub fn from_components(c: [f64; 6]) -> Self {
+        Self {
+            force: [c[0], c[1], c[2]],
+            torque: [c[3], c[4], c[5]],
+        }
+    }
 }
 
 /// Frames a vector can be expressed in.
@@ -111,7 +128,7 @@ pub mod status {
 /// What the plant measured at the start of cycle `seq`. Published once per cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pushstack.RobotState.v1")]
+#[type_name("pushstack.RobotState.v2")]
 pub struct RobotState {
     /// Cycle number, starting at 0, +1 per cycle.
     pub seq: u64,
@@ -135,6 +152,9 @@ pub struct RobotState {
     pub commands_clamped: u64,
     /// Commands rejected for non-finite values or unknown codes.
     pub commands_rejected: u64,
+    /// `CLOCK_MONOTONIC` when the plant published this state, ns (0: not stamped). The clock
+    /// is system-wide, so a receiver's own reading minus this is the hop's latency.
+    pub sent_ns: u64,
 }
 
 /// Flags of [`TwistCommand::flags`].
@@ -146,7 +166,7 @@ pub mod command_flags {
 /// The controller's answer to one [`RobotState`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pushstack.TwistCommand.v1")]
+#[type_name("pushstack.TwistCommand.v2")]
 pub struct TwistCommand {
     /// Command number, +1 per command.
     pub seq: u64,
@@ -160,6 +180,12 @@ pub struct TwistCommand {
     pub frame: u32,
     /// [`command_flags`] bits.
     pub flags: u32,
+    /// `CLOCK_MONOTONIC` when the controller received the state it answers, ns (0: not
+    /// stamped). With [`RobotState::sent_ns`] and [`TwistCommand::sent_ns`] the plant can split
+    /// every cycle into hops and compute time without any logging on the way.
+    pub state_received_ns: u64,
+    /// `CLOCK_MONOTONIC` when the controller sent this command, ns (0: not stamped).
+    pub sent_ns: u64,
 }
 
 /// The atomic actions of the state machine.
@@ -234,7 +260,7 @@ pub mod action_flags {
 /// Parameters of one action. Each kind reads the fields it needs (see the task schema).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pushstack.ActionParams.v1")]
+#[type_name("pushstack.ActionParams.v2")]
 pub struct ActionParams {
     /// Nominal speed of the action's main motion, m/s.
     pub speed: f64,
@@ -276,12 +302,15 @@ pub struct ActionParams {
     pub calibration_time: f64,
     /// Plant time after which the action fails, s.
     pub timeout: f64,
+    /// Cut-off of the first-order low-pass the controller applies to the measured wrench
+    /// before contact detection and the control laws, Hz (0: unfiltered).
+    pub wrench_filter_hz: f64,
 }
 
 /// The supervisor's order to start one action.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pushstack.ActionCommand.v1")]
+#[type_name("pushstack.ActionCommand.v2")]
 pub struct ActionCommand {
     /// Action number, +1 per action, starting at 1.
     pub seq: u64,
@@ -393,7 +422,7 @@ impl TryFrom<u32> for EndReason {
 /// The controller's report on an action: sent when it starts and when it ends.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pushstack.ActionStatus.v1")]
+#[type_name("pushstack.ActionStatus.v2")]
 pub struct ActionStatus {
     /// `seq` of the action reported on.
     pub action_seq: u64,
@@ -442,7 +471,7 @@ pub const MAX_OBJECTS: usize = 16;
 /// Ground-truth object poses, published by a simulated plant only.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pushstack.ObjectPoses.v1")]
+#[type_name("pushstack.ObjectPoses.v2")]
 pub struct ObjectPoses {
     /// The `seq` of the robot state of the same cycle.
     pub seq: u64,
@@ -460,7 +489,7 @@ pub struct ObjectPoses {
 /// the driver once per cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("pushstack.LinkDiagnostics.v1")]
+#[type_name("pushstack.LinkDiagnostics.v2")]
 pub struct LinkDiagnostics {
     /// The `seq` of the robot state of the same cycle.
     pub seq: u64,
@@ -548,13 +577,16 @@ mod tests {
         assert_eq!(size_of::<Pose>(), 56);
         assert_eq!(size_of::<Twist>(), 48);
         assert_eq!(size_of::<Wrench>(), 48);
-        assert_eq!(size_of::<RobotState>(), 16 + 56 + 48 + 48 + 8 + 32);
+        assert_eq!(size_of::<RobotState>(), 16 + 56 + 48 + 48 + 8 + 32 + 8);
+        assert_eq!(offset_of!(RobotState, sent_ns), 208);
         assert_eq!(offset_of!(RobotState, tcp_pose), 16);
         assert_eq!(offset_of!(RobotState, wrench), 120);
         assert_eq!(offset_of!(RobotState, wrench_frame), 168);
-        assert_eq!(size_of::<TwistCommand>(), 24 + 48 + 8);
-        assert_eq!(size_of::<ActionParams>(), 18 * 8);
-        assert_eq!(size_of::<ActionCommand>(), 16 + 144);
+        assert_eq!(size_of::<TwistCommand>(), 24 + 48 + 8 + 16);
+        assert_eq!(offset_of!(TwistCommand, state_received_ns), 80);
+        assert_eq!(offset_of!(TwistCommand, sent_ns), 88);
+        assert_eq!(size_of::<ActionParams>(), 19 * 8);
+        assert_eq!(size_of::<ActionCommand>(), 16 + 152);
         assert_eq!(size_of::<ActionStatus>(), 24 + 24 + 32);
         assert_eq!(size_of::<ObjectPoses>(), 24 + 56 * MAX_OBJECTS);
         assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 24 + 8);

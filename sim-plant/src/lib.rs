@@ -21,6 +21,15 @@ pub struct PlantArgs {
     /// Write a per-cycle CSV trace here when stopping.
     #[arg(long)]
     pub trace: Option<std::path::PathBuf>,
+    /// Realtime: write every cycle's timestamps (CSV) here when stopping.
+    #[arg(long)]
+    pub timing: Option<std::path::PathBuf>,
+    /// Stop after this many cycles.
+    #[arg(long)]
+    pub cycles: Option<u64>,
+    /// Realtime: the command deadline after each tick, µs.
+    #[arg(long, default_value_t = plant::DEFAULT_COMMAND_DEADLINE_US)]
+    pub deadline_us: u64,
 }
 
 /// The plant process: start-up, then the loop until told to stop.
@@ -28,6 +37,10 @@ pub fn main_with(args: PlantArgs) -> Result<()> {
     let started = runtime::service::start("plant", &args.service)?;
     let mut options = plant::PlantOptions::new(&args.service.instance, args.service.clock);
     options.trace = args.trace;
+    options.timing = args.timing;
+    options.max_cycles = args.cycles;
+    options.wait = args.service.wait_settings();
+    options.command_deadline = std::time::Duration::from_micros(args.deadline_us);
     plant::run(&started.task, &options)?;
     Ok(())
 }

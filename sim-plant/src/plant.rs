@@ -6,15 +6,23 @@
 //! waits, so the robot cannot move on a late command, and the trace depends on nothing but the
 //! inputs. In `realtime` it steps on an absolute 1 kHz schedule and holds when the command is
 //! stale.
+//!
+//! A realtime cycle starts on the tick, publishes the state at once, waits (by the configured
+//! [`WaitStrategy`]) for the answer until the command deadline, and only then steps the
+//! world: the physics runs in the slack of the cycle, not between the tick and the state.
+//! With `--timing`, every cycle's timestamps go into a preallocated in-memory log, written
+//! once at exit for `supervisor bench`.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use nalgebra::{UnitQuaternion, Vector3};
-use runtime::clock::Ticker;
+use runtime::clock::{now_ns, Ticker};
 use runtime::gate::{Admitted, CommandGate, GateLimits};
 use runtime::ipc::{Inbox, Outbox, TopicKind};
+use runtime::timing::TimingLog;
+use runtime::wait::{await_message, plan_for_answer, Receive, WaitSettings, WaitStrategy};
 use runtime::{signals, ClockMode};
 use shared_types::schema::ResolvedTask;
 use shared_types::{
@@ -41,7 +49,18 @@ pub struct PlantOptions {
     pub answer_timeout: Duration,
     /// Stop after this many cycles (None: until told to stop).
     pub max_cycles: Option<u64>,
+    /// Realtime: how to wait for the answer to each state.
+    pub wait: WaitSettings,
+    /// Realtime: the answer to a state must arrive this long after the cycle's tick to be
+    /// applied in that cycle; the world steps then, with whatever command is newest.
+    pub command_deadline: Duration,
+    /// Realtime: write every cycle's timestamps here at exit.
+    pub timing: Option<PathBuf>,
 }
+
+/// Default command deadline: leaves a tenth of the 1 ms cycle for the gate and the physics
+/// step (a few tens of µs in release) before the next tick.
+pub const DEFAULT_COMMAND_DEADLINE_US: u64 = 900;
 
 impl PlantOptions {
     /// Defaults for an instance and clock mode.
@@ -53,6 +72,9 @@ impl PlantOptions {
             startup_timeout: Duration::from_secs(30),
             answer_timeout: Duration::from_secs(2),
             max_cycles: None,
+            wait: WaitSettings::default(),
+            command_deadline: Duration::from_micros(DEFAULT_COMMAND_DEADLINE_US),
+            timing: None,
         }
     }
 }
@@ -114,6 +136,8 @@ fn robot_state(
         commands_missed: gate.missed,
         commands_clamped: gate.clamped,
         commands_rejected: gate.rejected,
+        // Stamped right before publishing.
+        sent_ns: 0,
     }
 }
 
@@ -136,7 +160,8 @@ pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> 
     let node = runtime::ipc::node("plant", &options.instance)?;
     let states = Outbox::<RobotState>::open(&node, &topics.robot_state(), TopicKind::Cyclic)?;
     let truth = Outbox::<ObjectPoses>::open(&node, &topics.object_poses(), TopicKind::Cyclic)?;
-    let commands = Inbox::<TwistCommand>::open(&node, &topics.twist_command(), TopicKind::Cyclic)?;
+    let mut commands =
+        Inbox::<TwistCommand>::open(&node, &topics.twist_command(), TopicKind::Cyclic)?;
 
     let scene = task.scene();
     let limits = &task.task.limits;
@@ -152,7 +177,16 @@ pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> 
         .trace
         .as_ref()
         .map(|_| Trace::with_capacity((task.task.timeout / world.dt()) as usize + 1000));
-    let mut ticker = Ticker::new(Duration::from_nanos(dt_ns));
+    // On the machine-wide grid, so that a time-triggered controller knows the phase.
+    let mut ticker = Ticker::on_grid(Duration::from_nanos(dt_ns), Duration::ZERO);
+    let realtime = options.clock == ClockMode::Realtime;
+    let mut timing = options.timing.as_ref().filter(|_| realtime).map(|_| {
+        let cycles = options
+            .max_cycles
+            .unwrap_or((task.task.timeout / world.dt()) as u64 + 1000);
+        TimingLog::with_capacity(cycles as usize + 1)
+    });
+    let deadline_ns = options.command_deadline.as_nanos() as u64;
     let mut newest: Option<TwistCommand> = None;
     let mut last = Admitted {
         twist: Twist::default(),
@@ -173,11 +207,22 @@ pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> 
     );
 
     let exit = loop {
+        let tick = realtime.then(|| ticker.tick());
         let stamp_ns = cycle * dt_ns;
         let mut sensed = world.sense();
         (sensed.force, sensed.torque) =
             sensor.measure(sensed.force, sensed.torque, stamp_ns as f64 * 1e-9);
-        states.send(robot_state(cycle, stamp_ns, &sensed, &gate, &last))?;
+        let mut state = robot_state(cycle, stamp_ns, &sensed, &gate, &last);
+        state.sent_ns = now_ns();
+        states.send(state)?;
+        if let (Some(log), Some(tick)) = (timing.as_mut(), tick) {
+            if let Some(record) = log.cycle(cycle) {
+                record.tick_ns = tick.deadline_ns;
+                record.woke_ns = tick.woke_ns;
+                record.state_sent_ns = state.sent_ns;
+                record.deadline_ns = tick.deadline_ns + deadline_ns;
+            }
+        }
         let mut poses = ObjectPoses {
             seq: cycle,
             stamp_ns,
@@ -192,12 +237,17 @@ pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> 
             *slot = to_pose(&pose);
             poses.count += 1;
         }
-        truth.send(poses)?;
-
-        if signals::stop_requested() {
+        let stop = signals::stop_requested();
+        let at_limit = options.max_cycles.is_some_and(|max| cycle >= max);
+        // A realtime plant publishes the ground truth after the answer (below), unless this
+        // is its last cycle.
+        if !realtime || stop || at_limit {
+            truth.send(poses)?;
+        }
+        if stop {
             break PlantExit::Signal;
         }
-        if options.max_cycles.is_some_and(|max| cycle >= max) {
+        if at_limit {
             break PlantExit::CycleLimit;
         }
 
@@ -215,10 +265,34 @@ pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> 
                 await_answer(&commands, &states, &mut newest, cycle, timeout)?;
             }
             ClockMode::Realtime => {
-                ticker.wait();
-                if let Some(command) = commands.latest()? {
-                    newest = Some(command);
+                let deadline = tick.map_or(0, |t| t.deadline_ns) + deadline_ns;
+                let plan = plan_for_answer(&options.wait, now_ns(), deadline);
+                await_message(
+                    &mut commands,
+                    options.wait.strategy,
+                    &plan,
+                    |command: TwistCommand| {
+                        if let Some(log) = timing.as_mut() {
+                            log.answer(
+                                command.answers_state,
+                                command.state_received_ns,
+                                command.sent_ns,
+                                now_ns(),
+                            );
+                        }
+                        newest = Some(command);
+                        command.answers_state >= cycle
+                    },
+                )?;
+                if let Some(record) = timing.as_mut().and_then(|log| log.cycle(cycle)) {
+                    if options.wait.strategy == WaitStrategy::Poll {
+                        // A time-triggered read is the deadline: what it finds is on time.
+                        record.deadline_ns = record.deadline_ns.max(now_ns());
+                    }
                 }
+                // Ground truth is for the supervisor only: published once the answer is in,
+                // off the path from state to command.
+                truth.send(poses)?;
             }
         }
         if signals::stop_requested() {
@@ -249,6 +323,11 @@ pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> 
         was_stale = stale;
         let (linear, angular) = world_twist(&last, &sensed.tcp.rotation);
         world.step(linear, angular);
+        if realtime && options.wait.strategy != WaitStrategy::Event {
+            // Wake-ups that busy-polling or a timed read left unconsumed; dropped after the
+            // step, off the path from state to command.
+            commands.drop_wake_ups()?;
+        }
         if let Some(trace) = trace.as_mut() {
             trace.record(cycle, &sensed, &last, world.object_poses().next());
         }
@@ -264,6 +343,11 @@ pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> 
     states.send(robot_state(cycle, cycle * dt_ns, &sensed, &gate, &last))?;
     if let (Some(trace), Some(path)) = (trace, options.trace.as_ref()) {
         trace.write(path)?;
+    }
+    if let (Some(log), Some(path)) = (timing, options.timing.as_ref()) {
+        let late = log.records(cycle).iter().filter(|c| !c.on_time()).count();
+        tracing::info!(cycles = cycle, late, "writing the timing log");
+        log.write(path, cycle)?;
     }
     let summary = PlantSummary {
         exit,

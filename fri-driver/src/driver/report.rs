@@ -102,6 +102,9 @@ pub fn robot_state(
         commands_missed: gate.missed,
         commands_clamped: gate.clamped,
         commands_rejected: gate.rejected,
+        // Publish stamps serve the simulated stack's latency bench; the FRI link reports its
+        // own latency in the link diagnostics.
+        sent_ns: 0,
     }
 }
 

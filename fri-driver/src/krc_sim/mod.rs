@@ -323,6 +323,9 @@ pub fn main_with(args: KrcSimArgs) -> Result<()> {
             fifo_priority: (args.rt_priority > 0).then_some(args.rt_priority),
             cpu: args.cpu,
             lock_memory: args.rt_priority > 0,
+            // Sharing the machine with the stack, the emulated KRC's link suffered whenever
+            // deep idle states were held off; a real KRC is a machine of its own.
+            hold_dma_latency: false,
         },
     );
     let mut config = args.krc_config();

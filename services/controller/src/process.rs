@@ -9,8 +9,10 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Result};
+use runtime::clock::now_ns;
 use runtime::gate::clamp_components;
 use runtime::ipc::{Inbox, Outbox, TopicKind};
+use runtime::wait::{await_message, plan_for_next_cycle, Receive, WaitSettings, WaitStrategy};
 use runtime::{signals, ClockMode};
 use shared_types::schema::ResolvedTask;
 use shared_types::{
@@ -29,6 +31,8 @@ pub struct ControllerOptions {
     pub clock: ClockMode,
     /// Lockstep: longest wait for the supervisor's next action before giving up.
     pub action_timeout: Duration,
+    /// Realtime: how to wait for each state.
+    pub wait: WaitSettings,
 }
 
 struct Ports {
@@ -70,6 +74,9 @@ struct Controller {
     runner: Option<ActionRunner>,
     command_seq: u64,
     clamped: u64,
+    /// When the state being answered was received (`CLOCK_MONOTONIC` ns), echoed in the
+    /// command so that the plant can time both hops and the compute in between.
+    state_received_ns: u64,
 }
 
 impl Controller {
@@ -87,6 +94,8 @@ impl Controller {
             twist,
             frame: Frame::Tool as u32,
             flags: if hold { command_flags::HOLD } else { 0 },
+            state_received_ns: self.state_received_ns,
+            sent_ns: now_ns(),
         })
     }
 
@@ -189,16 +198,30 @@ pub fn run(task: &ResolvedTask, options: &ControllerOptions) -> Result<()> {
         runner: None,
         command_seq: 0,
         clamped: 0,
+        state_received_ns: 0,
     };
+    let period_ns = (task.scene().physics.dt * 1e9).round() as u64;
     tracing::info!(instance = %options.instance, clock = options.clock.name(), "controller running");
     let mut last_seq: Option<u64> = None;
     let mut last_state_at = Instant::now();
     let mut reported_silence = false;
     let mut skipped: u64 = 0;
     while !signals::stop_requested() {
-        let state = controller.ports.states.latest()?;
-        let Some(state) = state.filter(|s| last_seq.is_none_or(|last| s.seq > last)) else {
-            controller.ports.states.wait(Duration::from_millis(20))?;
+        let state = match options.clock {
+            ClockMode::Lockstep => controller.ports.states.latest()?.map(|s| (s, now_ns())),
+            ClockMode::Realtime => next_state(
+                &mut controller.ports.states,
+                &options.wait,
+                last_seq,
+                period_ns,
+            )?,
+        };
+        let Some((state, received_ns)) =
+            state.filter(|(s, _)| last_seq.is_none_or(|last| s.seq > last))
+        else {
+            if options.clock == ClockMode::Lockstep {
+                controller.ports.states.wait(Duration::from_millis(20))?;
+            }
             // Nothing to answer: the plant holds by itself. Say so once.
             if !reported_silence
                 && last_seq.is_some()
@@ -214,6 +237,7 @@ pub fn run(task: &ResolvedTask, options: &ControllerOptions) -> Result<()> {
             skipped += state.seq - last - 1;
         }
         last_seq = Some(state.seq);
+        controller.state_received_ns = received_ns;
         last_state_at = Instant::now();
         reported_silence = false;
         if state.status & status::SHUTTING_DOWN != 0 {
@@ -221,6 +245,11 @@ pub fn run(task: &ResolvedTask, options: &ControllerOptions) -> Result<()> {
             break;
         }
         controller.answer(&state, options)?;
+        if options.clock == ClockMode::Realtime && options.wait.strategy != WaitStrategy::Event {
+            // Busy-polling and time-triggered reads leave the plant's wake-ups unconsumed;
+            // dropped here, after the answer is out, they cost the cycle nothing.
+            controller.ports.states.drop_wake_ups()?;
+        }
     }
     tracing::info!(
         commands = controller.command_seq,
@@ -229,4 +258,27 @@ pub fn run(task: &ResolvedTask, options: &ControllerOptions) -> Result<()> {
         "controller stopped"
     );
     Ok(())
+}
+
+/// Realtime: wait by the configured strategy for a state newer than `last_seq`. Returns it
+/// with the time it was read, or None if none came within the bounded wait (20 ms, or one
+/// cycle for `poll`), so that the caller still checks for signals and silence. The plant
+/// ticks on the `CLOCK_MONOTONIC` grid of its cycle, so the controller knows when the next
+/// state is due without being told ([`plan_for_next_cycle`]).
+fn next_state(
+    states: &mut Inbox<RobotState>,
+    wait: &WaitSettings,
+    last_seq: Option<u64>,
+    period_ns: u64,
+) -> Result<Option<(RobotState, u64)>> {
+    let plan = plan_for_next_cycle(wait, now_ns(), period_ns);
+    let mut newest = None;
+    await_message(states, wait.strategy, &plan, |s: RobotState| {
+        if last_seq.is_some_and(|last| s.seq <= last) {
+            return false;
+        }
+        newest = Some((s, now_ns()));
+        true
+    })?;
+    Ok(newest)
 }

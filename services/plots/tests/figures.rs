@@ -89,6 +89,7 @@ fn synthetic_run(with_objects: bool) -> Run {
                 },
                 frame: Frame::Tool as u32,
                 flags: 0,
+                ..Default::default()
             });
             if with_objects {
                 let mut poses = ObjectPoses {

@@ -59,13 +59,17 @@ impl Channel {
     /// The MCAP schema name: the message's versioned iceoryx2 type name, so that a reader
     /// can tell which layout revision a recording holds.
     pub fn schema_name(self) -> &'static str {
-        match self {
-            Channel::RobotState => "pushstack.RobotState.v1",
-            Channel::TwistCommand => "pushstack.TwistCommand.v1",
-            Channel::ActionCommand => "pushstack.ActionCommand.v1",
-            Channel::ActionStatus => "pushstack.ActionStatus.v1",
-            Channel::ObjectPoses => "pushstack.ObjectPoses.v1",
-            Channel::LinkDiagnostics => "pushstack.LinkDiagnostics.v1",
+        use iceoryx2::prelude::ZeroCopySend;
+        // SAFETY: `type_name` only returns the static name given by `#[type_name]`.
+        unsafe {
+            match self {
+                Channel::RobotState => shared_types::RobotState::type_name(),
+                Channel::TwistCommand => shared_types::TwistCommand::type_name(),
+                Channel::ActionCommand => shared_types::ActionCommand::type_name(),
+                Channel::ActionStatus => shared_types::ActionStatus::type_name(),
+                Channel::ObjectPoses => shared_types::ObjectPoses::type_name(),
+                Channel::LinkDiagnostics => shared_types::LinkDiagnostics::type_name(),
+            }
         }
     }
 

@@ -272,6 +272,8 @@ impl From<RobotStateJson> for RobotState {
             commands_missed: s.commands_missed,
             commands_clamped: s.commands_clamped,
             commands_rejected: s.commands_rejected,
+            // Wall-clock stamps of the latency bench; recordings do not carry them.
+            sent_ns: 0,
         }
     }
 }
@@ -314,6 +316,9 @@ impl From<TwistCommandJson> for TwistCommand {
             twist: c.twist.into(),
             frame: c.frame,
             flags: c.flags,
+            // Wall-clock stamps of the latency bench; recordings do not carry them.
+            state_received_ns: 0,
+            sent_ns: 0,
         }
     }
 }
@@ -358,6 +363,7 @@ param_fields! {
     yaw_gain: "Curved-gripper emulation, closed loop: gain k_z, (rad/s)/(N·m)",
     calibration_time: "Sensor calibration at the start of the action, s (0: none)",
     timeout: "Plant time after which the action fails, s",
+    wrench_filter_hz: "Cut-off of the controller's wrench low-pass, Hz (0: unfiltered)",
 }
 
 /// [`ActionParams`] by field name. A field missing from an older recording reads as 0.
@@ -615,6 +621,7 @@ mod tests {
             commands_missed: 3,
             commands_clamped: 1,
             commands_rejected: 2,
+            ..Default::default()
         };
         assert_eq!(round_trip::<RobotStateJson, _>(&state), state);
         let applied = RobotState {
@@ -633,6 +640,7 @@ mod tests {
             },
             frame: 1,
             flags: command_flags::HOLD,
+            ..Default::default()
         };
         assert_eq!(round_trip::<TwistCommandJson, _>(&command), command);
 

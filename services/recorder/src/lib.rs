@@ -64,6 +64,7 @@ pub fn main_with(args: RecorderArgs) -> Result<()> {
             fifo_priority: None,
             cpu: args.cpu,
             lock_memory: false,
+            hold_dma_latency: false,
         };
         runtime::rt::apply(ROLE, &request);
     }

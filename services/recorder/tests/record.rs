@@ -115,6 +115,7 @@ fn command(seq: u64, answers: u64, action_seq: u64) -> TwistCommand {
         },
         frame: Frame::Tool as u32,
         flags: 0,
+        ..Default::default()
     }
 }
 

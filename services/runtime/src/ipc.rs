@@ -20,7 +20,8 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{
-    ipc, CallbackProgression, Config, NodeName, ServiceName, SignalHandlingMode, ZeroCopySend,
+    ipc, CallbackProgression, Config, FileDescriptorBased, NodeName, ServiceName,
+    SignalHandlingMode, ZeroCopySend,
 };
 
 /// The service type every process uses: inter-process, single-threaded ports.
@@ -234,9 +235,36 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
     /// A signal cuts the wait short and counts as no notification: the caller checks
     /// [`crate::signals::stop_requested`], and a SIGSTOP/SIGCONT pair (a debugger, a job
     /// control stop) is no reason to fail.
+    ///
+    /// This is the listener's own timed wait: its timeout is a socket receive timeout, which
+    /// the kernel counts in scheduler ticks (4 ms at 250 Hz). Good enough for the bounded
+    /// waits of lockstep and of the supervisor; a wait to a deadline within the 1 kHz cycle
+    /// uses [`Inbox::wait_until`].
     pub fn wait(&self, timeout: Duration) -> Result<bool> {
         let mut woken = false;
         match self.listener.timed_wait(|_| woken = true, timeout) {
+            Ok(_) => Ok(woken),
+            Err(ListenerWaitError::InterruptSignal) => Ok(false),
+            Err(e) => Err(anyhow!("cannot wait on `{}`: {e:?}", self.topic)),
+        }
+    }
+
+    /// Sleep until a sender notifies or `CLOCK_MONOTONIC` reaches `deadline_ns`; see
+    /// [`Inbox::wait`].
+    ///
+    /// This waits on the listener's socket the way iceoryx2's WaitSet does (a poll on its
+    /// descriptor), not through the listener's own timed wait, whose timeout the kernel counts
+    /// in scheduler ticks and which costs two more system calls per wait. `ppoll` sleeps on a
+    /// high-resolution timer, so a deadline within the 1 kHz cycle holds to the microsecond;
+    /// and unlike the WaitSet it allocates nothing per wait.
+    pub fn wait_until(&self, deadline_ns: u64) -> Result<bool> {
+        // SAFETY: the descriptor is only used for this call, while the listener owns it.
+        let fd = unsafe { self.listener.file_descriptor().native_handle() };
+        if !crate::wait::poll_readable(fd, deadline_ns) {
+            return Ok(false);
+        }
+        let mut woken = false;
+        match self.listener.try_wait(|_| woken = true) {
             Ok(_) => Ok(woken),
             Err(ListenerWaitError::InterruptSignal) => Ok(false),
             Err(e) => Err(anyhow!("cannot wait on `{}`: {e:?}", self.topic)),
@@ -249,6 +277,18 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
             .try_wait(|_| {})
             .map(|_| ())
             .map_err(|e| anyhow!("cannot clear notifications on `{}`: {e:?}", self.topic))
+    }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> crate::wait::Receive<T> for Inbox<T> {
+    fn try_next(&mut self) -> Result<Option<T>> {
+        self.next()
+    }
+    fn wait_readable(&mut self, deadline_ns: u64) -> Result<bool> {
+        self.wait_until(deadline_ns)
+    }
+    fn drop_wake_ups(&mut self) -> Result<()> {
+        self.clear_notifications()
     }
 }
 

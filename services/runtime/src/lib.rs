@@ -11,5 +11,7 @@ pub mod logging;
 pub mod rt;
 pub mod service;
 pub mod signals;
+pub mod timing;
+pub mod wait;
 
 pub use clock::ClockMode;

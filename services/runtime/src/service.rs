@@ -1,12 +1,14 @@
 //! The command line every service process accepts, and the start-up steps they share.
 
 use std::path::PathBuf;
+use std::time::Duration;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use shared_types::schema::{load_task_file, ResolvedTask};
 
 use crate::clock::ClockMode;
 use crate::rt::{RtReport, RtRequest};
+use crate::wait::{WaitSettings, WaitStrategy};
 
 /// Arguments common to the plant and the controller. The supervisor passes them when it
 /// launches a service; a user starting one by hand passes the same.
@@ -30,6 +32,35 @@ pub struct ServiceArgs {
     /// SCHED_FIFO priority in realtime mode (0: stay SCHED_OTHER).
     #[arg(long, default_value_t = 0)]
     pub rt_priority: i32,
+    /// Realtime: how the process waits for the message of each cycle: `event`, `spin`,
+    /// `spin-event` or `poll` (lockstep always waits on events). The FRI driver waits on its
+    /// socket by its own `--wait`.
+    #[arg(long, default_value_t = WaitSettings::default().strategy)]
+    pub wait_strategy: WaitStrategy,
+    /// `spin-event`: length of the busy-poll window, µs.
+    #[arg(long, default_value_t = crate::wait::DEFAULT_SPIN_US)]
+    pub spin_us: u64,
+    /// `poll`: when the controller reads the state, µs after the plant's tick.
+    #[arg(long, default_value_t = crate::wait::DEFAULT_POLL_OFFSET_US)]
+    pub poll_offset_us: u64,
+    /// Realtime: do not hold `/dev/cpu_dma_latency` at 0. On a VM that also runs the KRC
+    /// emulator, holding it made the FRI link miss answers (`supervisor run` passes this then).
+    #[arg(long)]
+    pub keep_idle_states: bool,
+    /// Write which real-time measures are in force to this file at start (for the bench).
+    #[arg(long)]
+    pub rt_report: Option<PathBuf>,
+}
+
+impl ServiceArgs {
+    /// The wait settings these arguments give.
+    pub fn wait_settings(&self) -> WaitSettings {
+        WaitSettings {
+            strategy: self.wait_strategy,
+            spin: Duration::from_micros(self.spin_us),
+            poll_offset: Duration::from_micros(self.poll_offset_us),
+        }
+    }
 }
 
 /// A service after its common start-up.
@@ -57,8 +88,13 @@ pub fn start(role: &str, args: &ServiceArgs) -> Result<Started> {
             fifo_priority: (realtime && args.rt_priority > 0).then_some(args.rt_priority),
             cpu: args.cpu,
             lock_memory: realtime,
+            hold_dma_latency: !args.keep_idle_states,
         },
     );
+    if let Some(path) = &args.rt_report {
+        std::fs::write(path, rt.to_string())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
     Ok(Started { task, rt })
 }
 

@@ -1,0 +1,718 @@
+//! `supervisor bench`: the latency bench. Runs the real stack in realtime mode with per-cycle
+//! timestamps, then the bare baselines with the same real-time settings, wait strategy and
+//! cores, and reports the distributions, the ratios stack/baseline and the targets.
+//!
+//! The baselines run as child processes of this same executable (`bench --peer ...`), so that
+//! each has its own real-time setup, as the stack's services do. Nothing is logged per cycle:
+//! the plant and the baseline loops keep their timestamps in memory and write them once at
+//! the end, into the run directory, where this process reads them.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use bench::analysis::analyse;
+use bench::baseline::{initiator, responder, timer_loop};
+use bench::report::{BenchConfig, BenchReport, LockstepSpeed, Loops, RtInForce};
+use bench::udp::{free_ports, Udp};
+use runtime::ipc::{Inbox, Outbox, TopicKind};
+use runtime::rt::{priority_for, CoreMap, RtRequest};
+use runtime::timing::CycleTiming;
+use runtime::wait::{WaitSettings, WaitStrategy, DEFAULT_POLL_OFFSET_US, DEFAULT_SPIN_US};
+use runtime::{signals, ClockMode};
+use shared_types::schema::{default_task, load_task_file, ResolvedTask};
+use shared_types::{ActionCommand, ActionKind, ActionOutcome, ActionStatus, Topics};
+
+use crate::health::{Limits, Watch};
+use crate::launch::{fresh_instance, own_executable, run_dir, LaunchSpec, Services};
+use crate::run::{run, RunOptions};
+use crate::terminal::Verbosity;
+
+/// The plant's cycle in every loop of the bench.
+const PERIOD: Duration = Duration::from_millis(1);
+/// How long a loop may take to start answering before it counts as broken.
+const STARTUP: Duration = Duration::from_secs(20);
+
+/// Command line of `supervisor bench`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BenchArgs {
+    /// Cycles of each loop (the stack and each baseline), at 1 kHz.
+    #[arg(long, default_value_t = 60_000)]
+    pub cycles: u64,
+    /// How every process waits for its message: `event`, `spin`, `spin-event` or `poll`.
+    /// (The services take it as `--wait-strategy`, which the bench's own peers accept too.)
+    #[arg(long, alias = "wait-strategy", default_value_t = WaitSettings::default().strategy)]
+    pub wait: WaitStrategy,
+    /// `spin-event`: busy-poll window, µs.
+    #[arg(long, default_value_t = DEFAULT_SPIN_US)]
+    pub spin_us: u64,
+    /// `poll`: when the controller reads the state, µs after the plant's tick.
+    #[arg(long, default_value_t = DEFAULT_POLL_OFFSET_US)]
+    pub poll_offset_us: u64,
+    /// The command deadline after each tick, µs.
+    #[arg(long, default_value_t = sim_plant::plant::DEFAULT_COMMAND_DEADLINE_US)]
+    pub deadline_us: u64,
+    /// Core layout: `split` (plant and controller on CPUs of their own; the default with two
+    /// or more CPUs), `shared` (one CPU for both), `none` (unpinned), or `plant=N,controller=M`.
+    #[arg(long)]
+    pub cores: Option<String>,
+    /// Background CPU load: this many ordinary processes burning CPU during the loops.
+    #[arg(long, default_value_t = 0)]
+    pub load: usize,
+    /// The task the stack runs (default: the built-in default task).
+    #[arg(long)]
+    pub task: Option<PathBuf>,
+    /// Also write the report as JSON here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the report as JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Leave out the lockstep speed measurement.
+    #[arg(long)]
+    pub no_lockstep: bool,
+    /// (internal) Run one baseline process: `timer`, `ipc-initiator`, `ipc-responder`,
+    /// `udp-initiator`, `udp-responder` or `load`.
+    #[arg(long, hide = true)]
+    pub peer: Option<String>,
+    /// (internal) The peer's CPU.
+    #[arg(long, hide = true)]
+    pub cpu: Option<usize>,
+    /// (internal) The peer's SCHED_FIFO priority.
+    #[arg(long, hide = true)]
+    pub rt_priority: Option<i32>,
+    /// (internal) Where the peer writes its timing log.
+    #[arg(long, hide = true)]
+    pub timing: Option<PathBuf>,
+    /// (internal) Where the peer writes its real-time measures.
+    #[arg(long, hide = true)]
+    pub rt_report: Option<PathBuf>,
+    /// (internal) The peer's iceoryx2 instance.
+    #[arg(long, hide = true)]
+    pub instance: Option<String>,
+    /// (internal) UDP peers: `LOCAL,PEER` ports.
+    #[arg(long, hide = true)]
+    pub ports: Option<String>,
+    /// (internal) Stop when this process is gone.
+    #[arg(long, hide = true)]
+    pub parent_pid: Option<i32>,
+}
+
+impl BenchArgs {
+    fn wait_settings(&self) -> WaitSettings {
+        WaitSettings {
+            strategy: self.wait,
+            spin: Duration::from_micros(self.spin_us),
+            poll_offset: Duration::from_micros(self.poll_offset_us),
+        }
+    }
+
+    /// The strategy flags every loop process gets.
+    fn wait_flags(&self) -> Vec<String> {
+        vec![
+            "--wait-strategy".into(),
+            self.wait.name().into(),
+            "--spin-us".into(),
+            self.spin_us.to_string(),
+            "--poll-offset-us".into(),
+            self.poll_offset_us.to_string(),
+        ]
+    }
+
+    /// The command line that repeats this run.
+    fn command_line(&self, cores: &CoreMap) -> String {
+        let mut line = format!(
+            "supervisor bench --cycles {} --wait {} --spin-us {} --poll-offset-us {} \
+             --deadline-us {} --cores {cores}",
+            self.cycles, self.wait, self.spin_us, self.poll_offset_us, self.deadline_us
+        );
+        if self.load > 0 {
+            line.push_str(&format!(" --load {}", self.load));
+        }
+        if let Some(task) = &self.task {
+            line.push_str(&format!(" --task {}", task.display()));
+        }
+        line
+    }
+}
+
+/// Run `supervisor bench` (or one of its peers).
+pub fn main_with(args: BenchArgs) -> ExitCode {
+    if let Some(peer) = args.peer.clone() {
+        return runtime::service::exit_code(run_peer(&peer, &args));
+    }
+    runtime::logging::init("bench");
+    signals::install();
+    let task = match &args.task {
+        Some(path) => match load_task_file(path) {
+            Ok(task) => task,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(crate::EXIT_BAD_INPUT);
+            }
+        },
+        None => default_task(),
+    };
+    let cpus = runtime::rt::allowed_cpus();
+    let cores = match args.cores.as_deref() {
+        Some(text) => match CoreMap::parse(text, &cpus) {
+            Ok(map) => map,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(crate::EXIT_BAD_INPUT);
+            }
+        },
+        None => CoreMap::default_for(&cpus),
+    };
+    if args.cycles == 0 {
+        eprintln!("error: --cycles must be at least 1");
+        return ExitCode::from(crate::EXIT_BAD_INPUT);
+    }
+    match bench(&args, &task, cores, cpus) {
+        Ok(report) => {
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&report).unwrap_or_default()
+                );
+            } else {
+                print!("{}", report.table());
+            }
+            if let Some(path) = &args.out {
+                let json = serde_json::to_string_pretty(&report).unwrap_or_default();
+                if let Err(e) = std::fs::write(path, json) {
+                    eprintln!("error: cannot write {}: {e}", path.display());
+                    return ExitCode::from(crate::EXIT_STARTUP);
+                }
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(crate::EXIT_STARTUP)
+        }
+    }
+}
+
+/// The whole bench: stack, baselines, lockstep speed, report.
+fn bench(
+    args: &BenchArgs,
+    task: &ResolvedTask,
+    cores: CoreMap,
+    cpus: Vec<usize>,
+) -> Result<BenchReport> {
+    let exe = own_executable()?;
+    let instance = fresh_instance();
+    let dir = run_dir(&instance);
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut notes = Vec::new();
+    if cores.is_shared() && matches!(args.wait, WaitStrategy::Spin | WaitStrategy::SpinEvent) {
+        notes.push(
+            "plant and controller share a CPU while busy-polling: the poller starves the \
+             process it waits for until its window or deadline ends"
+                .to_string(),
+        );
+    }
+
+    let mut load = Services::default();
+    let load_spec = LaunchSpec {
+        instance: &instance,
+        task_file: Path::new(""),
+        clock: ClockMode::Realtime,
+        exe: &exe,
+    };
+    for _ in 0..args.load {
+        load.launch_with("bench", &load_spec, &["--peer".into(), "load".into()])?;
+    }
+    // The supervisor's own wake-ups (its 5 ms health polls, the node listing every 100 ms)
+    // stay off the plant's CPU: on the controller's, which idles most of the cycle, and where
+    // the controller outranks it. After the load processes started, which stay unpinned.
+    if let Some(cpu) = cores.controller.filter(|_| !cores.is_shared()) {
+        runtime::rt::apply(
+            "supervisor",
+            &RtRequest {
+                cpu: Some(cpu),
+                ..Default::default()
+            },
+        );
+    }
+    let result = (|| -> Result<BenchReport> {
+        let mut held = None;
+        let stack = run_stack(args, task, cores, &exe, &dir, &mut notes, &mut held)?;
+        let timer = run_timer(args, cores, &exe, &dir)?;
+        let ipc = run_pair(args, cores, &exe, &dir, "ipc")?;
+        let udp = run_pair(args, cores, &exe, &dir, "udp")?;
+        let mut rt = stack.1;
+        rt.extend(timer.1);
+        rt.extend(ipc.1);
+        rt.extend(udp.1);
+        let lockstep = if args.no_lockstep {
+            None
+        } else {
+            // Measured without the background load: it is the simulation's speed that is
+            // asked for, not the machine's under load.
+            load.stop_all(Duration::from_secs(2));
+            Some(lockstep_speed(task, &exe)?)
+        };
+        let mut report = BenchReport::new(
+            BenchConfig {
+                cycles: args.cycles,
+                wait: args.wait.name().to_string(),
+                spin_us: args.spin_us,
+                poll_offset_us: args.poll_offset_us,
+                deadline_us: args.deadline_us,
+                core_map: cores.to_string(),
+                load: args.load,
+                cpus,
+                command: args.command_line(&cores),
+            },
+            rt,
+            Loops {
+                stack: analyse(&stack.0),
+                timer: analyse(&timer.0),
+                ipc: analyse(&ipc.0),
+                udp: analyse(&udp.0),
+            },
+            lockstep,
+            notes.clone(),
+        );
+        report.plant_held = held;
+        Ok(report)
+    })();
+    load.stop_all(Duration::from_secs(2));
+    std::fs::remove_dir_all(&dir).ok();
+    result
+}
+
+/// A loop's records and its processes' real-time measures.
+type Measured = (Vec<CycleTiming>, Vec<RtInForce>);
+
+fn rt_of(process: &str, path: &Path) -> RtInForce {
+    RtInForce {
+        process: process.to_string(),
+        measures: std::fs::read_to_string(path)
+            .unwrap_or_else(|e| format!("unknown ({}: {e})", path.display())),
+    }
+}
+
+fn cpu_flags(cpu: Option<usize>) -> Vec<String> {
+    cpu.map(|c| vec!["--cpu".to_string(), c.to_string()])
+        .unwrap_or_default()
+}
+
+/// The real stack in realtime mode: plant and controller with the bench's settings, the
+/// task's actions driven as `supervisor run` drives them, until the plant has run its cycles.
+fn run_stack(
+    args: &BenchArgs,
+    task: &ResolvedTask,
+    cores: CoreMap,
+    exe: &Path,
+    dir: &Path,
+    notes: &mut Vec<String>,
+    held: &mut Option<u64>,
+) -> Result<Measured> {
+    let instance = fresh_instance();
+    let task_file = dir.join("task.toml");
+    let text = toml::to_string(&task.task).context("cannot serialise the task")?;
+    std::fs::write(&task_file, text)
+        .with_context(|| format!("cannot write {}", task_file.display()))?;
+    if let Err(e) = runtime::ipc::clean_up_dead_nodes() {
+        tracing::warn!("could not clean up dead iceoryx2 nodes: {e:#}");
+    }
+    let topics = Topics::new(&instance);
+    let node = runtime::ipc::node("supervisor", &instance)?;
+    let actions =
+        Outbox::<ActionCommand>::open(&node, &topics.action_command(), TopicKind::Ordered)?;
+    let reports = Inbox::<ActionStatus>::open(&node, &topics.action_status(), TopicKind::Ordered)?;
+    // The same subscribers as `supervisor run`, so that the plant notifies as many listeners.
+    let mut watch = Watch::new(
+        Inbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?,
+        Inbox::open(&node, &topics.twist_command(), TopicKind::Cyclic)?,
+        Inbox::open(&node, &topics.object_poses(), TopicKind::Cyclic)?,
+        Inbox::open(&node, &topics.link_diagnostics(), TopicKind::Cyclic)?,
+        &instance,
+        Limits::for_clock(ClockMode::Realtime),
+    );
+    let spec = LaunchSpec {
+        instance: &instance,
+        task_file: &task_file,
+        clock: ClockMode::Realtime,
+        exe,
+    };
+    let timing = dir.join("stack-timing.csv");
+    let plant_rt = dir.join("plant.rt");
+    let controller_rt = dir.join("controller.rt");
+    let mut plant_args = vec![
+        "--rt-priority".to_string(),
+        priority_for("plant").to_string(),
+        "--rt-report".into(),
+        plant_rt.display().to_string(),
+        "--cycles".into(),
+        args.cycles.to_string(),
+        "--timing".into(),
+        timing.display().to_string(),
+        "--deadline-us".into(),
+        args.deadline_us.to_string(),
+    ];
+    plant_args.extend(args.wait_flags());
+    plant_args.extend(cpu_flags(cores.plant));
+    let mut controller_args = vec![
+        "--rt-priority".to_string(),
+        priority_for("controller").to_string(),
+        "--rt-report".into(),
+        controller_rt.display().to_string(),
+    ];
+    controller_args.extend(args.wait_flags());
+    controller_args.extend(cpu_flags(cores.controller));
+
+    let mut services = Services::default();
+    services.launch("plant", &spec, &plant_args)?;
+    services.launch("controller", &spec, &controller_args)?;
+    let sequence = &task.task.actions;
+    actions.send(task.task.command(0))?;
+    let mut next = 1usize;
+    let mut holding = false;
+    let limit = Instant::now() + STARTUP + PERIOD * args.cycles as u32 * 2;
+    let hold = |seq: u64| ActionCommand {
+        seq,
+        kind: ActionKind::Idle as u32,
+        ..Default::default()
+    };
+    loop {
+        if signals::stop_requested() {
+            bail!("interrupted");
+        }
+        if Instant::now() > limit {
+            bail!("the stack did not finish {} cycles in time", args.cycles);
+        }
+        if let Some((name, status)) = services.poll_exited() {
+            if name == "plant" && status.success() {
+                break;
+            }
+            bail!("the {name} exited during the bench ({status})");
+        }
+        while let Some(report) = reports.next()? {
+            let outcome = ActionOutcome::try_from(report.outcome);
+            let index = report.action_seq as usize;
+            match outcome {
+                Ok(ActionOutcome::Done) if !holding && index == next && next < sequence.len() => {
+                    actions.send(task.task.command(next))?;
+                    next += 1;
+                }
+                Ok(ActionOutcome::Done) if !holding && index == sequence.len() => {
+                    // The task is done; the loop goes on holding still until the plant has
+                    // run its cycles.
+                    holding = true;
+                    actions.send(hold(sequence.len() as u64 + 1))?;
+                }
+                Ok(ActionOutcome::Failed) if !holding => {
+                    holding = true;
+                    notes.push(format!(
+                        "the task's action {index} failed during the stack run (the loop went on \
+                         holding still)"
+                    ));
+                    actions.send(hold(sequence.len() as u64 + 1))?;
+                }
+                _ => {}
+            }
+        }
+        watch.poll()?;
+        reports.wait(Duration::from_millis(5))?;
+        actions.refresh()?;
+    }
+    // The controller stops on the plant's last state.
+    services.stop_all(Duration::from_secs(3));
+    // The plant's last state carries its final counts; a read error only loses them.
+    let _ = watch.poll();
+    if let Some(state) = watch.last_state {
+        *held = Some(state.commands_missed);
+        if state.commands_rejected > 0 {
+            notes.push(format!(
+                "the plant rejected {} commands",
+                state.commands_rejected
+            ));
+        }
+    }
+    let records = runtime::timing::read(&timing)?;
+    Ok((
+        records,
+        vec![
+            rt_of("stack plant", &plant_rt),
+            rt_of("stack controller", &controller_rt),
+        ],
+    ))
+}
+
+/// Launch a bench peer with its role's real-time settings.
+fn launch_peer(
+    services: &mut Services,
+    spec: &LaunchSpec,
+    peer: &str,
+    role: &str,
+    cpu: Option<usize>,
+    extra: &[String],
+) -> Result<()> {
+    let mut peer_args = vec![
+        "--peer".to_string(),
+        peer.to_string(),
+        "--rt-priority".into(),
+        priority_for(role).to_string(),
+    ];
+    peer_args.extend(cpu_flags(cpu));
+    peer_args.extend_from_slice(extra);
+    services.launch_with("bench", spec, &peer_args)
+}
+
+/// Wait for every peer to exit by itself, within `limit`.
+fn await_peers(services: &mut Services, count: usize, limit: Duration) -> Result<()> {
+    let deadline = Instant::now() + limit;
+    let mut exited = 0;
+    while exited < count {
+        if signals::stop_requested() {
+            bail!("interrupted");
+        }
+        if Instant::now() > deadline {
+            bail!("a baseline process did not finish in time");
+        }
+        match services.poll_exited() {
+            Some((_, status)) if status.success() => exited += 1,
+            Some((name, status)) => bail!("a baseline process ({name}) failed: {status}"),
+            None => std::thread::sleep(Duration::from_millis(5)),
+        }
+    }
+    Ok(())
+}
+
+/// Baseline (a): the bare timer loop, on the plant's CPU with the plant's settings.
+fn run_timer(args: &BenchArgs, cores: CoreMap, exe: &Path, dir: &Path) -> Result<Measured> {
+    let instance = fresh_instance();
+    let spec = LaunchSpec {
+        instance: &instance,
+        task_file: Path::new(""),
+        clock: ClockMode::Realtime,
+        exe,
+    };
+    let timing = dir.join("timer.csv");
+    let rt = dir.join("timer.rt");
+    let mut services = Services::default();
+    let extra = vec![
+        "--cycles".to_string(),
+        args.cycles.to_string(),
+        "--timing".into(),
+        timing.display().to_string(),
+        "--rt-report".into(),
+        rt.display().to_string(),
+    ];
+    launch_peer(&mut services, &spec, "timer", "plant", cores.plant, &extra)?;
+    await_peers(&mut services, 1, STARTUP + PERIOD * args.cycles as u32 * 2)?;
+    Ok((
+        runtime::timing::read(&timing)?,
+        vec![rt_of("(a) timer loop", &rt)],
+    ))
+}
+
+/// Baselines (b) and (c): the two-process loop over iceoryx2 (`ipc`) or UDP (`udp`), the
+/// initiator with the plant's settings and CPU, the responder with the controller's.
+fn run_pair(
+    args: &BenchArgs,
+    cores: CoreMap,
+    exe: &Path,
+    dir: &Path,
+    transport: &str,
+) -> Result<Measured> {
+    let instance = fresh_instance();
+    let spec = LaunchSpec {
+        instance: &instance,
+        task_file: Path::new(""),
+        clock: ClockMode::Realtime,
+        exe,
+    };
+    let timing = dir.join(format!("{transport}.csv"));
+    let rt_a = dir.join(format!("{transport}-initiator.rt"));
+    let rt_b = dir.join(format!("{transport}-responder.rt"));
+    let (port_a, port_b) = free_ports()?;
+    let mut common = args.wait_flags();
+    common.extend([
+        "--deadline-us".to_string(),
+        args.deadline_us.to_string(),
+        "--ports".into(),
+    ]);
+    let mut services = Services::default();
+    let mut responder_args = common.clone();
+    responder_args.extend([
+        format!("{port_b},{port_a}"),
+        "--rt-report".into(),
+        rt_b.display().to_string(),
+    ]);
+    // The responder first, so that it hears the first state.
+    launch_peer(
+        &mut services,
+        &spec,
+        &format!("{transport}-responder"),
+        "controller",
+        cores.controller,
+        &responder_args,
+    )?;
+    let mut initiator_args = common;
+    initiator_args.extend([
+        format!("{port_a},{port_b}"),
+        "--rt-report".into(),
+        rt_a.display().to_string(),
+        "--cycles".into(),
+        args.cycles.to_string(),
+        "--timing".into(),
+        timing.display().to_string(),
+    ]);
+    launch_peer(
+        &mut services,
+        &spec,
+        &format!("{transport}-initiator"),
+        "plant",
+        cores.plant,
+        &initiator_args,
+    )?;
+    await_peers(
+        &mut services,
+        2,
+        STARTUP * 2 + PERIOD * args.cycles as u32 * 2,
+    )?;
+    let name = match transport {
+        "ipc" => "(b) iceoryx2 ping-pong",
+        _ => "(c) UDP loop",
+    };
+    Ok((
+        runtime::timing::read(&timing)?,
+        vec![
+            rt_of(&format!("{name} initiator"), &rt_a),
+            rt_of(&format!("{name} responder"), &rt_b),
+        ],
+    ))
+}
+
+/// The default task's lockstep speed, through `supervisor run`'s own code.
+fn lockstep_speed(task: &ResolvedTask, exe: &Path) -> Result<LockstepSpeed> {
+    let summary = run(
+        task,
+        &RunOptions {
+            clock: ClockMode::Lockstep,
+            instance: None,
+            trace: None,
+            verbosity: Verbosity::Silent,
+            service_exe: Some(exe.to_path_buf()),
+            cpu: None,
+            record: None,
+            plant: crate::run::PlantChoice::Sim,
+        },
+    )?;
+    Ok(LockstepSpeed {
+        simulated_s: summary.simulated_s,
+        wall_s: summary.wall_s,
+        speed_ratio: summary.speed_ratio,
+        success: summary.success,
+    })
+}
+
+/// One baseline process: real-time setup as its role, then its loop.
+fn run_peer(peer: &str, args: &BenchArgs) -> Result<()> {
+    runtime::logging::init("bench");
+    signals::install();
+    if let Some(parent) = args.parent_pid {
+        if !signals::die_with_parent(parent) {
+            bail!("bench: the launching process {parent} is already gone");
+        }
+    }
+    if peer == "load" {
+        bench::load::burn(8 << 20);
+        return Ok(());
+    }
+    let rt = runtime::rt::apply(
+        peer,
+        &RtRequest {
+            fifo_priority: args.rt_priority.filter(|p| *p > 0),
+            cpu: args.cpu,
+            lock_memory: true,
+            hold_dma_latency: true,
+        },
+    );
+    if let Some(path) = &args.rt_report {
+        std::fs::write(path, rt.to_string())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    let wait = args.wait_settings();
+    let deadline = Duration::from_micros(args.deadline_us);
+    let timing = || {
+        args.timing
+            .clone()
+            .context("a bench initiator needs --timing")
+    };
+    let ports = || -> Result<(u16, u16)> {
+        let text = args.ports.as_deref().context("a UDP peer needs --ports")?;
+        let (a, b) = text.split_once(',').context("--ports LOCAL,PEER")?;
+        Ok((a.parse()?, b.parse()?))
+    };
+    match peer {
+        "timer" => {
+            let log = timer_loop(args.cycles, PERIOD);
+            log.write(&timing()?, args.cycles)
+        }
+        "ipc-initiator" | "ipc-responder" => {
+            let instance = args
+                .instance
+                .as_deref()
+                .context("an iceoryx2 peer needs --instance")?;
+            let topics = Topics::new(instance);
+            let node = runtime::ipc::node(peer, instance)?;
+            if peer == "ipc-initiator" {
+                let mut tx = Outbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?;
+                let mut rx = Inbox::open(&node, &topics.twist_command(), TopicKind::Cyclic)?;
+                let (log, cycles) = initiator(
+                    &mut tx,
+                    &mut rx,
+                    args.cycles,
+                    &wait,
+                    PERIOD,
+                    deadline,
+                    STARTUP,
+                )?;
+                log.write(&timing()?, cycles)
+            } else {
+                let mut tx = Outbox::open(&node, &topics.twist_command(), TopicKind::Cyclic)?;
+                let mut rx = Inbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?;
+                responder(&mut tx, &mut rx, &wait, PERIOD).map(|_| ())
+            }
+        }
+        "udp-initiator" => {
+            let (local, remote) = ports()?;
+            let (mut tx, mut rx) = Udp::link(local, remote)?.split()?;
+            let (log, cycles) = initiator(
+                &mut tx,
+                &mut rx,
+                args.cycles,
+                &wait,
+                PERIOD,
+                deadline,
+                STARTUP,
+            )?;
+            log.write(&timing()?, cycles)
+        }
+        "udp-responder" => {
+            let (local, remote) = ports()?;
+            let (mut tx, mut rx) = Udp::link(local, remote)?.split()?;
+            responder(&mut tx, &mut rx, &wait, PERIOD).map(|_| ())
+        }
+        other => bail!("unknown bench peer `{other}`"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    #[test]
+    fn every_command_line_of_the_multi_call_executable_is_consistent() {
+        // Shared service flags are flattened into every service's arguments: a name taken
+        // twice only shows when that service starts, so check them all here.
+        crate::Cli::command().debug_assert();
+    }
+}
