@@ -71,6 +71,12 @@ pub struct Physics {
     pub solver_iterations: u32,
     /// Gravity along world z, m/s².
     pub gravity: f64,
+    /// Stiffness of contacts between moving bodies, as the natural frequency of the solver's
+    /// contact spring, Hz. Rapier scales that spring by mass, so a light object under a press
+    /// sinks in at the default; a stiffer setting holds light objects up.
+    pub contact_frequency: f64,
+    /// The same for contacts with the table, Hz.
+    pub table_contact_frequency: f64,
 }
 
 impl Default for Physics {
@@ -79,6 +85,8 @@ impl Default for Physics {
             dt: 0.001,
             solver_iterations: 4,
             gravity: -9.81,
+            contact_frequency: 30.0,
+            table_contact_frequency: 60.0,
         }
     }
 }
@@ -93,6 +101,10 @@ pub struct Table {
     pub friction: f64,
 }
 
+fn is_zero(value: &f64) -> bool {
+    *value == 0.0
+}
+
 /// A primitive shape, placed relative to its owner's frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, tag = "shape", rename_all = "lowercase")]
@@ -104,6 +116,9 @@ pub enum Shape {
         /// Centre relative to the owner's frame, m.
         #[serde(default)]
         offset: [f64; 3],
+        /// Turn about the owner's z axis, degrees (for walls of rings and arms of stars).
+        #[serde(default, skip_serializing_if = "is_zero")]
+        yaw_deg: f64,
     },
     /// A sphere.
     Sphere {
@@ -125,6 +140,19 @@ pub enum Shape {
     },
 }
 
+/// Which coefficient governs where two surfaces touch. When the two surfaces disagree, `max`
+/// outranks `min`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionCombine {
+    /// The lower coefficient governs: a slippery face (PTFE, a polished table) stays slippery
+    /// on anything.
+    #[default]
+    Min,
+    /// The higher coefficient governs: a grippy face (a sponge, rubber) grips anything.
+    Max,
+}
+
 /// The tool: a rigid body made of shapes, carried by the sensor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -135,6 +163,9 @@ pub struct EndEffector {
     pub mass: f64,
     /// Coulomb friction coefficient of its surfaces.
     pub friction: f64,
+    /// How its coefficient meets another surface's.
+    #[serde(default)]
+    pub friction_combine: FrictionCombine,
     /// Initial TCP position in the world, m.
     pub start_position: [f64; 3],
     /// Initial yaw of the tool frame about world z, degrees. At 0 the push direction
@@ -202,6 +233,9 @@ pub struct Object {
     pub mass: f64,
     /// Coulomb friction coefficient.
     pub friction: f64,
+    /// How its coefficient meets another surface's.
+    #[serde(default)]
+    pub friction_combine: FrictionCombine,
     /// Initial position of the object's frame in the world (its shapes rest on the table
     /// when their lowest point is at z = 0), m.
     pub position: [f64; 3],
@@ -236,8 +270,44 @@ pub struct Task {
     /// Plant time after which the whole task fails, s.
     #[serde(default = "default_task_timeout")]
     pub timeout: f64,
+    /// How the controller conditions the measured wrench.
+    #[serde(default)]
+    pub sensing: Sensing,
+    /// For experiment scenarios: what the experiment is and what the paper reported.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub experiment: Option<Experiment>,
     /// The action sequence, executed in order.
     pub actions: Vec<Action>,
+}
+
+/// Signal conditioning in the controller.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sensing {
+    /// Cut-off of a first-order low-pass on the measured wrench, applied before contact
+    /// detection and the control laws, Hz (0: unfiltered). A real sensor's noise needs it;
+    /// it delays the wrench by about `1 / (2 pi f)`.
+    pub wrench_filter_hz: f64,
+}
+
+/// The description of an experiment reproduced from the paper, for `supervisor reproduce`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Experiment {
+    /// Short identifier, e.g. `3.2a`.
+    pub id: String,
+    /// Section of the paper.
+    pub section: String,
+    /// What is pushed, with what, and how.
+    pub title: String,
+    /// The outcome the paper reports, in words.
+    pub paper: String,
+    /// Whether the paper reports the push as achieved (absent: the paper reports no outcome).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper_success: Option<bool>,
+    /// For several goal objects: how many the paper reports delivered.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper_delivered: Option<usize>,
 }
 
 fn default_task_timeout() -> f64 {
@@ -248,8 +318,15 @@ fn default_task_timeout() -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Goal {
-    /// Name of the object in the scene.
-    pub object: String,
+    /// Name of the object in the scene. Exactly one of `object` and `objects`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub object: Option<String>,
+    /// Names of several objects, each judged on its own (e.g. a pile of buttons).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub objects: Vec<String>,
+    /// How many of `objects` must arrive (default: all).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_delivered: Option<usize>,
     /// Target position of the object in the plane, m.
     pub position: [f64; 2],
     /// Allowed distance from the target, m.
@@ -258,6 +335,21 @@ pub struct Goal {
     /// Allowed |yaw change|, degrees.
     #[serde(default = "default_yaw_tolerance")]
     pub yaw_tolerance_deg: f64,
+}
+
+impl Goal {
+    /// The objects the goal is about, in the order given.
+    pub fn targets(&self) -> Vec<&str> {
+        match &self.object {
+            Some(one) => vec![one.as_str()],
+            None => self.objects.iter().map(String::as_str).collect(),
+        }
+    }
+
+    /// How many targets must arrive for the goal to be met.
+    pub fn required(&self) -> usize {
+        self.min_delivered.unwrap_or(self.targets().len())
+    }
 }
 
 fn default_position_tolerance() -> f64 {
@@ -373,7 +465,8 @@ pub enum Action {
         /// N·s/m.
         #[serde(default = "d_support_damping")]
         support_damping: f64,
-        /// Object contact below this force counts as lost, N.
+        /// Object contact below this force counts as lost, N (0: not judged, for objects too
+        /// light to be felt).
         #[serde(default = "d_lost_force")]
         lost_force: f64,
         /// How long contact may stay lost before the push fails, s.
@@ -552,6 +645,16 @@ impl Action {
             Action::Raise { .. } => "raise",
             Action::Reorient { .. } => "reorient",
         }
+    }
+}
+
+impl Task {
+    /// Action `index` as the supervisor sends it to the controller (sequence number
+    /// `index + 1`), with the task-wide sensing settings.
+    pub fn command(&self, index: usize) -> crate::messages::ActionCommand {
+        let mut command = self.actions[index].to_command(index as u64 + 1);
+        command.params.wrench_filter_hz = self.sensing.wrench_filter_hz;
+        command
     }
 }
 
@@ -904,10 +1007,17 @@ fn check_positive(value: f64, hi: f64, path: String, unit: &str) -> Result<(), I
 
 fn check_shape(shape: &Shape, path: &str) -> Result<(), Issue> {
     let (offset, dims): (&[f64; 3], Vec<(f64, &str)>) = match shape {
-        Shape::Box { size, offset } => (
+        Shape::Box {
+            size,
             offset,
-            vec![(size[0], "size"), (size[1], "size"), (size[2], "size")],
-        ),
+            yaw_deg,
+        } => {
+            check_range(*yaw_deg, -360.0, 360.0, format!("{path}.yaw_deg"), "°")?;
+            (
+                offset,
+                vec![(size[0], "size"), (size[1], "size"), (size[2], "size")],
+            )
+        }
         Shape::Sphere { radius, offset } => (offset, vec![(*radius, "radius")]),
         Shape::Cylinder {
             radius,
@@ -937,6 +1047,18 @@ fn validate_scene(scene: &Scene, prefix: &str) -> Result<(), Issue> {
         ),
     )?;
     check_range(ph.gravity, -20.0, 0.0, p("physics.gravity"), "m/s²")?;
+    check_positive(
+        ph.contact_frequency,
+        1000.0,
+        p("physics.contact_frequency"),
+        "Hz",
+    )?;
+    check_positive(
+        ph.table_contact_frequency,
+        1000.0,
+        p("physics.table_contact_frequency"),
+        "Hz",
+    )?;
     for v in scene.table.size {
         check_positive(v, 10.0, p("table.size"), "m")?;
     }
@@ -1070,6 +1192,36 @@ fn validate_task(task: &Task) -> Result<(), Issue> {
         "°",
     )?;
     check(
+        g.object.is_some() == g.objects.is_empty(),
+        "goal",
+        "give either `object = \"...\"` or `objects = [...]`",
+    )?;
+    check(
+        g.objects.len() <= crate::messages::MAX_OBJECTS,
+        "goal.objects",
+        format!("at most {} objects", crate::messages::MAX_OBJECTS),
+    )?;
+    if let Some(n) = g.min_delivered {
+        check(
+            n >= 1 && n <= g.targets().len(),
+            "goal.min_delivered",
+            format!(
+                "{n} is out of range: must lie in [1, {}] (the number of goal objects)",
+                g.targets().len()
+            ),
+        )?;
+    }
+    check_range(
+        task.sensing.wrench_filter_hz,
+        0.0,
+        500.0,
+        "sensing.wrench_filter_hz".into(),
+        "Hz (at most half the 1 kHz cycle)",
+    )?;
+    if let Some(e) = &task.experiment {
+        check(!e.id.is_empty(), "experiment.id", "must not be empty")?;
+    }
+    check(
         !task.actions.is_empty(),
         "actions",
         "needs at least one action",
@@ -1190,20 +1342,32 @@ fn validate_task(task: &Task) -> Result<(), Issue> {
 }
 
 fn validate_against_scene(task: &Task, scene: &Scene) -> Result<(), Issue> {
-    check(
-        scene.objects.iter().any(|o| o.name == task.goal.object),
-        "goal.object",
-        format!(
-            "no object `{}` in the scene (it has: {})",
-            task.goal.object,
-            scene
-                .objects
-                .iter()
-                .map(|o| o.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
-    )
+    let field = if task.goal.object.is_some() {
+        "goal.object"
+    } else {
+        "goal.objects"
+    };
+    for (i, name) in task.goal.targets().into_iter().enumerate() {
+        check(
+            scene.objects.iter().any(|o| o.name == name),
+            field,
+            format!(
+                "no object `{name}` in the scene (it has: {})",
+                scene
+                    .objects
+                    .iter()
+                    .map(|o| o.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        )?;
+        check(
+            !task.goal.targets()[..i].contains(&name),
+            field,
+            format!("`{name}` is named twice"),
+        )?;
+    }
+    Ok(())
 }
 
 /// The task that runs when none is given: the line pusher moves a 2 kg block 0.3 m, starting
@@ -1313,6 +1477,72 @@ mod tests {
         let e = err(&text);
         assert_eq!(e.field, "goal.object");
         assert!(e.message.contains("no object `ghost`"), "{e}");
+    }
+
+    #[test]
+    fn a_goal_of_several_objects_is_checked() {
+        let both = DEFAULT_TASK_TOML.replace(
+            "object = \"block\"",
+            "object = \"block\"\nobjects = [\"block\"]",
+        );
+        assert_eq!(err(&both).field, "goal");
+        let ghost =
+            DEFAULT_TASK_TOML.replace("object = \"block\"", "objects = [\"block\", \"ghost\"]");
+        let e = err(&ghost);
+        assert_eq!(e.field, "goal.objects");
+        assert!(e.message.contains("no object `ghost`"), "{e}");
+        let twice =
+            DEFAULT_TASK_TOML.replace("object = \"block\"", "objects = [\"block\", \"block\"]");
+        assert!(err(&twice).message.contains("named twice"));
+        let too_many = DEFAULT_TASK_TOML.replace(
+            "object = \"block\"",
+            "objects = [\"block\"]\nmin_delivered = 2",
+        );
+        let e = err(&too_many);
+        assert_eq!(e.field, "goal.min_delivered");
+        assert!(e.line.is_some(), "{e}");
+        let fine = DEFAULT_TASK_TOML.replace("object = \"block\"", "objects = [\"block\"]");
+        let task = parse_task(&fine, Path::new("t.toml"), None).unwrap();
+        assert_eq!(task.task.goal.targets(), vec!["block"]);
+        assert_eq!(task.task.goal.required(), 1);
+    }
+
+    #[test]
+    fn sensing_friction_rule_and_shape_yaw_are_validated() {
+        let filter =
+            DEFAULT_TASK_TOML.replace("[limits]", "[sensing]\nwrench_filter_hz = -1.0\n\n[limits]");
+        assert_eq!(err(&filter).field, "sensing.wrench_filter_hz");
+        let rule = DEFAULT_TASK_TOML.replace(
+            "friction = 0.1",
+            "friction = 0.1\nfriction_combine = \"glue\"",
+        );
+        assert!(err(&rule).message.contains("unknown variant `glue`"));
+        let yaw = DEFAULT_TASK_TOML.replace(
+            "offset = [0.0, 0.0, 0.05] }",
+            "offset = [0.0, 0.0, 0.05], yaw_deg = 400.0 }",
+        );
+        assert_eq!(err(&yaw).field, "scene.objects[0].shapes[0].yaw_deg");
+        let max = DEFAULT_TASK_TOML.replace(
+            "friction = 0.1",
+            "friction = 0.1\nfriction_combine = \"max\"",
+        );
+        let task = parse_task(&max, Path::new("t.toml"), None).unwrap();
+        assert_eq!(
+            task.scene().end_effector.friction_combine,
+            FrictionCombine::Max
+        );
+    }
+
+    #[test]
+    fn the_task_wide_filter_travels_with_every_action() {
+        let text =
+            DEFAULT_TASK_TOML.replace("[limits]", "[sensing]\nwrench_filter_hz = 25.0\n\n[limits]");
+        let task = parse_task(&text, Path::new("t.toml"), None).unwrap();
+        for i in 0..task.task.actions.len() {
+            let command = task.task.command(i);
+            assert_eq!(command.seq, i as u64 + 1);
+            assert_eq!(command.params.wrench_filter_hz, 25.0);
+        }
     }
 
     #[test]

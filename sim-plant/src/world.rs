@@ -14,7 +14,7 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
-use shared_types::schema::{Scene, Shape};
+use shared_types::schema::{FrictionCombine, Scene, Shape};
 
 /// Measured and true state of the world after a step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -94,12 +94,16 @@ fn volume(shape: &Shape) -> f64 {
 /// A collider for a shape; cylinders are rotated so that their axis is z (Rapier's is y).
 fn collider(shape: &Shape) -> ColliderBuilder {
     match shape {
-        Shape::Box { size, offset } => ColliderBuilder::cuboid(
+        Shape::Box {
+            size,
+            offset,
+            yaw_deg,
+        } => ColliderBuilder::cuboid(
             (size[0] / 2.0) as f32,
             (size[1] / 2.0) as f32,
             (size[2] / 2.0) as f32,
         )
-        .translation(v(*offset)),
+        .position(iso_f32(&yaw_pose(*offset, *yaw_deg))),
         Shape::Sphere { radius, offset } => {
             ColliderBuilder::ball(*radius as f32).translation(v(*offset))
         }
@@ -116,16 +120,23 @@ fn collider(shape: &Shape) -> ColliderBuilder {
     }
 }
 
-/// Give a body its colliders, the mass split over the shapes by volume. Of two touching
-/// surfaces the lower friction coefficient governs (a low-friction pusher face stays slippery
-/// on any object).
+/// Rapier's rule for a surface: where two surfaces disagree, its higher-ranked rule wins
+/// (Max over Min), which is what [`FrictionCombine`] documents.
+fn combine_rule(combine: FrictionCombine) -> CoefficientCombineRule {
+    match combine {
+        FrictionCombine::Min => CoefficientCombineRule::Min,
+        FrictionCombine::Max => CoefficientCombineRule::Max,
+    }
+}
+
+/// Give a body its colliders, the mass split over the shapes by volume.
 fn attach_shapes(
     bodies: &mut RigidBodySet,
     colliders: &mut ColliderSet,
     body: RigidBodyHandle,
     shapes: &[Shape],
     mass: f64,
-    friction: f64,
+    (friction, combine): (f64, FrictionCombine),
 ) {
     let total_volume: f64 = shapes.iter().map(volume).sum();
     for shape in shapes {
@@ -133,7 +144,7 @@ fn attach_shapes(
             collider(shape)
                 .mass((mass * volume(shape) / total_volume) as f32)
                 .friction(friction as f32)
-                .friction_combine_rule(CoefficientCombineRule::Min)
+                .friction_combine_rule(combine_rule(combine))
                 .build(),
             body,
             bodies,
@@ -150,6 +161,14 @@ impl World {
             num_solver_iterations: scene.physics.solver_iterations as usize,
             friction_model: FrictionModel::Coulomb,
             contact_recycling: false,
+            contact_softness: SpringCoefficients {
+                natural_frequency: scene.physics.contact_frequency as f32,
+                ..SpringCoefficients::contact_defaults()
+            },
+            static_contact_softness: SpringCoefficients {
+                natural_frequency: scene.physics.table_contact_frequency as f32,
+                ..SpringCoefficients::contact_static_defaults()
+            },
             ..IntegrationParameters::default()
         };
         let mut bodies = RigidBodySet::new();
@@ -191,7 +210,7 @@ impl World {
                 handle,
                 &object.shapes,
                 object.mass,
-                object.friction,
+                (object.friction, object.friction_combine),
             );
             objects.push(handle);
         }
@@ -215,7 +234,7 @@ impl World {
             tool,
             &ee.shapes,
             ee.mass,
-            ee.friction,
+            (ee.friction, ee.friction_combine),
         );
         let wrist = bodies.insert(
             RigidBodyBuilder::kinematic_position_based()

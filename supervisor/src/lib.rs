@@ -1,8 +1,10 @@
 //! The supervisor of the push stack: the command line, launching the services, the action
 //! state machine with its end conditions confirmed, health watching, and the summary.
 
+pub mod bench;
 pub mod health;
 pub mod launch;
+pub mod reproduce;
 pub mod run;
 pub mod summary;
 pub mod terminal;
@@ -94,8 +96,27 @@ pub enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Run every experiment scenario of the paper (lockstep, in parallel) and write the table
+    /// of the paper's outcomes next to ours, as Markdown and JSON.
+    Reproduce {
+        /// Folder of the scenario files.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+        /// Where to write reproduce.md and reproduce.json.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Scenarios run at once (default: one per CPU).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run only the experiments whose id starts with this (repeatable), e.g. `3.3`.
+        #[arg(long)]
+        only: Vec<String>,
+    },
     /// Print the default task file.
     DefaultTask,
+    /// The latency bench: the stack in realtime mode against the bare timer loop, an iceoryx2
+    /// ping-pong and the same loop over UDP, as a table and as JSON.
+    Bench(bench::BenchArgs),
     /// (internal) The simulated plant service.
     #[command(hide = true)]
     Plant(sim_plant::PlantArgs),
@@ -164,6 +185,38 @@ pub fn main_with(cli: Cli) -> ExitCode {
         Command::Csv { run, out } => {
             let dir = out.unwrap_or_else(|| beside(&run));
             list_files(recorder::read_run(&run).and_then(|r| recorder::export_csv(&r, &dir)))
+        }
+        Command::Bench(args) => bench::main_with(args),
+        Command::Reproduce {
+            scenarios,
+            out,
+            jobs,
+            only,
+        } => {
+            runtime::logging::init("supervisor");
+            let options = reproduce::ReproduceOptions {
+                scenarios,
+                out: out.clone(),
+                jobs,
+                only,
+                exe: None,
+                progress: true,
+            };
+            match reproduce::reproduce(&options).and_then(|report| {
+                print!("{}", report.markdown());
+                report.write(&out)
+            }) {
+                Ok(files) => {
+                    for file in files {
+                        println!("wrote {}", file.display());
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::from(EXIT_BAD_INPUT)
+                }
+            }
         }
         Command::DefaultTask => {
             print!("{}", shared_types::schema::DEFAULT_TASK_TOML);

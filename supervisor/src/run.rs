@@ -12,7 +12,7 @@ use shared_types::{ActionCommand, ActionKind, ActionOutcome, ActionStatus, EndRe
 
 use crate::health::{Fault, Limits, Watch};
 use crate::launch::{fresh_instance, own_executable, run_dir, LaunchSpec, Services};
-use crate::summary::{judge_goal, PhaseRecord, Summary};
+use crate::summary::{judge_objects, PhaseRecord, Summary};
 use crate::terminal::{Reporter, Verbosity};
 
 /// Options of one run.
@@ -143,6 +143,31 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         ClockMode::Realtime => {
             plant_extra.extend(["--rt-priority".to_string(), "80".to_string()]);
             controller_extra.extend(["--rt-priority".to_string(), "70".to_string()]);
+            // The default wait strategy busy-polls within a short window, which pays only when
+            // each service has a CPU of its own; where they must share one, they sleep on
+            // events instead (`supervisor bench` measures both).
+            let cores = runtime::rt::CoreMap::default_for(&runtime::rt::allowed_cpus());
+            for (extra, cpu) in [
+                (&mut plant_extra, cores.plant),
+                (&mut controller_extra, cores.controller),
+            ] {
+                if let Some(cpu) = cpu {
+                    extra.extend(["--cpu".to_string(), cpu.to_string()]);
+                }
+                if cores.is_shared() {
+                    extra.extend(["--wait-strategy".to_string(), "event".to_string()]);
+                }
+            }
+            // The FRI link's cycle is the robot controller's, not on this machine's 1 ms grid
+            // that the controller's spin window follows.
+            if !cores.is_shared() && options.plant != PlantChoice::Sim {
+                controller_extra.extend(["--wait-strategy".to_string(), "event".to_string()]);
+            }
+            // With the KRC emulator on this machine, idle states held off made its link miss
+            // answers (measured on a 2-vCPU VM); a real KRC is a machine of its own.
+            if options.plant == PlantChoice::Fri(None) {
+                controller_extra.push("--keep-idle-states".to_string());
+            }
         }
         ClockMode::Lockstep => {
             // Lockstep services take turns and never run at once: on one core each hand-over
@@ -182,7 +207,8 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
                 port.to_string(),
             ];
             if let Some(bind) = bind {
-                driver_args.extend(["--bind".to_string(), bind]);
+                // The emulator runs here: see `--keep-idle-states` above.
+                driver_args.extend(["--bind".to_string(), bind, "--keep-idle-states".to_string()]);
             }
             services.launch("fri-driver", &spec, &driver_args)?;
             if krc.is_none() {
@@ -210,11 +236,13 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         task.task.name,
         options.clock.name()
     ));
+    // The live line follows the first goal object.
+    let first_target = task.task.goal.targets()[0];
     let goal_index = task
         .scene()
         .objects
         .iter()
-        .position(|o| o.name == task.task.goal.object)
+        .position(|o| o.name == first_target)
         .unwrap_or(0);
 
     let sequence = &task.task.actions;
@@ -223,8 +251,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     let mut failure: Option<String> = None;
     let mut started_at: Option<f64> = None;
 
-    let send_next =
-        |index: usize| -> Result<()> { actions.send(sequence[index].to_command(index as u64 + 1)) };
+    let send_next = |index: usize| -> Result<()> { actions.send(task.task.command(index)) };
     send_next(0)?;
     next_index = next_index.max(1);
 
@@ -347,21 +374,24 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     }
     let wall_s = wall_start.elapsed().as_secs_f64();
 
-    let final_pose = final_truth
-        .filter(|t| (t.count as usize) > goal_index)
-        .map(|t| t.poses[goal_index]);
-    let (position_error, yaw_change_deg, goal_met, object_position) = match &final_pose {
-        Some(pose) => {
-            let (e, y, m) = judge_goal(task, pose);
-            (e, y, m, [pose.position[0], pose.position[1]])
-        }
-        None => (f64::NAN, f64::NAN, false, [f64::NAN; 2]),
+    let objects = final_truth.map_or_else(Vec::new, |truth| judge_objects(task, &truth));
+    let delivered = objects.iter().filter(|o| o.delivered).count();
+    let required = task.task.goal.required();
+    let goal_met = !objects.is_empty() && delivered >= required;
+    let (position_error, yaw_change_deg, object_position) = match objects.first() {
+        Some(first) => (first.position_error, first.yaw_change_deg, first.position),
+        None => (f64::NAN, f64::NAN, [f64::NAN; 2]),
     };
     // A real robot has no ground truth: there the task succeeds when its actions do.
     let judged = !matches!(options.plant, PlantChoice::Fri(Some(_)));
     if failure.is_none() && judged && !goal_met {
-        failure = Some(if final_pose.is_none() {
+        failure = Some(if objects.is_empty() {
             "no ground truth received from the plant".to_string()
+        } else if objects.len() > 1 {
+            format!(
+                "goal missed: {delivered} of {} objects delivered, {required} needed",
+                objects.len()
+            )
         } else {
             format!(
                 "goal missed: {:.1} mm from the goal (tolerance {:.1}), yaw changed {:.2}° (tolerance {:.1})",
@@ -372,6 +402,11 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
             )
         });
     }
+    let contact_lost = EndReason::ContactLost.describe();
+    let contact_lost_s = phases
+        .iter()
+        .find(|p| p.reason == contact_lost)
+        .map(|p| p.end_s);
     let simulated_s = final_state.map_or(0.0, |s| s.stamp_ns as f64 * 1e-9);
     std::fs::remove_file(&task_file).ok();
     std::fs::remove_dir(&dir).ok();
@@ -381,7 +416,13 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         clock: options.clock.name().to_string(),
         success: failure.is_none(),
         failure,
+        max_force: phases.iter().map(|p| p.max_force).fold(0.0, f64::max),
+        max_torque_z: phases.iter().map(|p| p.max_torque_z).fold(0.0, f64::max),
+        contact_lost_s,
         phases,
+        objects,
+        delivered,
+        required,
         object_position,
         goal_position: task.task.goal.position,
         position_error,

@@ -1,11 +1,11 @@
 //! The verdict on a finished task: where the object ended versus the goal, and what it cost.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use shared_types::schema::ResolvedTask;
-use shared_types::Pose;
+use shared_types::{ObjectPoses, Pose};
 
 /// One phase as it happened.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PhaseRecord {
     /// Action name.
     pub action: String,
@@ -23,8 +23,23 @@ pub struct PhaseRecord {
     pub max_torque_z: f64,
 }
 
+/// Where one goal object ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectResult {
+    /// Object name.
+    pub name: String,
+    /// Final position in the plane, m.
+    pub position: [f64; 2],
+    /// Distance from the goal, m.
+    pub position_error: f64,
+    /// Yaw change, degrees.
+    pub yaw_change_deg: f64,
+    /// Within the position and yaw tolerances.
+    pub delivered: bool,
+}
+
 /// The summary of a run, printed at the end and optionally written as JSON.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// Task label.
     pub task: String,
@@ -38,7 +53,19 @@ pub struct Summary {
     pub failure: Option<String>,
     /// The phases in order.
     pub phases: Vec<PhaseRecord>,
-    /// Final object position in the plane, m.
+    /// Largest |F| over the whole run, N.
+    pub max_force: f64,
+    /// Largest |tau_z| over the whole run, N·m.
+    pub max_torque_z: f64,
+    /// Plant time at which a push lost object contact, if one did, s.
+    pub contact_lost_s: Option<f64>,
+    /// Every goal object, judged on its own.
+    pub objects: Vec<ObjectResult>,
+    /// Goal objects that arrived.
+    pub delivered: usize,
+    /// Goal objects that had to arrive.
+    pub required: usize,
+    /// Final position in the plane of the (first) goal object, m.
     pub object_position: [f64; 2],
     /// Goal position, m.
     pub goal_position: [f64; 2],
@@ -81,14 +108,14 @@ fn wrap(angle: f64) -> f64 {
     }
 }
 
-/// Goal measures for the object's final pose: (position error m, yaw change deg, met).
-pub fn judge_goal(task: &ResolvedTask, final_pose: &Pose) -> (f64, f64, bool) {
+/// Goal measures for one object's final pose: (position error m, yaw change deg, met).
+pub fn judge_goal(task: &ResolvedTask, object: &str, final_pose: &Pose) -> (f64, f64, bool) {
     let goal = &task.task.goal;
     let initial_yaw = task
         .scene()
         .objects
         .iter()
-        .find(|o| o.name == goal.object)
+        .find(|o| o.name == object)
         .map_or(0.0, |o| o.yaw_deg.to_radians());
     let dx = final_pose.position[0] - goal.position[0];
     let dy = final_pose.position[1] - goal.position[1];
@@ -96,6 +123,30 @@ pub fn judge_goal(task: &ResolvedTask, final_pose: &Pose) -> (f64, f64, bool) {
     let yaw_change = wrap(yaw_of(final_pose) - initial_yaw).to_degrees();
     let met = error <= goal.position_tolerance && yaw_change.abs() <= goal.yaw_tolerance_deg;
     (error, yaw_change, met)
+}
+
+/// Judge every goal object on the ground truth (the scene's objects in order).
+pub fn judge_objects(task: &ResolvedTask, truth: &ObjectPoses) -> Vec<ObjectResult> {
+    task.task
+        .goal
+        .targets()
+        .into_iter()
+        .filter_map(|name| {
+            let index = task.scene().objects.iter().position(|o| o.name == name)?;
+            if index >= truth.count as usize {
+                return None;
+            }
+            let pose = truth.poses[index];
+            let (position_error, yaw_change_deg, delivered) = judge_goal(task, name, &pose);
+            Some(ObjectResult {
+                name: name.to_string(),
+                position: [pose.position[0], pose.position[1]],
+                position_error,
+                yaw_change_deg,
+                delivered,
+            })
+        })
+        .collect()
 }
 
 impl std::fmt::Display for Summary {
@@ -118,6 +169,25 @@ impl std::fmt::Display for Summary {
             self.position_error * 1000.0
         )?;
         writeln!(f, "  yaw change:      {:.2}°", self.yaw_change_deg)?;
+        if self.objects.len() > 1 {
+            writeln!(
+                f,
+                "  delivered:       {} of {} ({} needed)",
+                self.delivered,
+                self.objects.len(),
+                self.required
+            )?;
+        }
+        writeln!(
+            f,
+            "  contact:         max |F| {:.2} N, max |tau_z| {:.3} N·m{}",
+            self.max_force,
+            self.max_torque_z,
+            match self.contact_lost_s {
+                Some(t) => format!(", object contact lost at {t:.2} s"),
+                None => String::new(),
+            }
+        )?;
         writeln!(
             f,
             "  duration:        {:.3} s simulated, {:.3} s wall ({:.1}x real time, {} clock)",
@@ -151,11 +221,11 @@ mod tests {
     #[test]
     fn goal_is_judged_on_distance_and_yaw() {
         let task = default_task();
-        let (e, yaw, met) = judge_goal(&task, &pose(0.0, 0.3, 0.0));
+        let (e, yaw, met) = judge_goal(&task, "block", &pose(0.0, 0.3, 0.0));
         assert!(e < 1e-12 && yaw.abs() < 1e-9 && met);
-        let (e, _, met) = judge_goal(&task, &pose(0.0, 0.27, 0.0));
+        let (e, _, met) = judge_goal(&task, "block", &pose(0.0, 0.27, 0.0));
         assert!((e - 0.03).abs() < 1e-9 && !met);
-        let (_, yaw, met) = judge_goal(&task, &pose(0.0, 0.3, -7.0));
+        let (_, yaw, met) = judge_goal(&task, "block", &pose(0.0, 0.3, -7.0));
         assert!((yaw + 7.0).abs() < 1e-9 && !met);
     }
 

@@ -179,12 +179,14 @@ fn a_stalled_controller_on_the_wall_clock_is_a_fault_and_the_plant_holds() {
     );
     assert!(no_services_left(&instance), "services left running");
     let rows = read_trace(&trace);
-    // The plant held during the stall, by itself.
+    // The plant held during the stall, by itself: from 3 cycles after the last command
+    // (stale_command_cycles) until the supervisor stopped the stack at a lag of 21 cycles, so at
+    // least 18 cycles; a few less may be traced if the stop lands between trace rows.
     let held = rows
         .iter()
         .filter(|r| r.status & shared_types::status::COMMAND_STALE != 0)
         .count();
-    assert!(held >= 20, "only {held} held cycles");
+    assert!(held >= 15, "only {held} held cycles");
 }
 
 #[test]

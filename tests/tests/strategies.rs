@@ -41,3 +41,53 @@ fn online_calibration_makes_a_biased_noisy_sensor_usable() {
     let run = run_cli(&dir, Some(&uncalibrated), &[]);
     assert_eq!(run.code(), Some(1), "{}", run.stdout());
 }
+
+#[test]
+fn raise_and_reorient_run_as_data_in_the_action_sequence() {
+    let dir = scratch("raise-reorient");
+    let task = dir.join("task.toml");
+    std::fs::write(
+        &task,
+        default_task_with(&[(
+            "kind = \"disconnect\"\nspeed = 0.02\nheight = 0.05\n",
+            "kind = \"disconnect\"\nspeed = 0.02\nheight = 0.05\n\n\
+             [[actions]]\nkind = \"raise\"\nspeed = 0.02\nheight = 0.03\n\n\
+             [[actions]]\nkind = \"reorient\"\nangular_speed = 0.2\nangle_deg = 30.0\n",
+        )]),
+    )
+    .unwrap();
+    let trace = dir.join("trace.csv");
+    let run = run_cli(&dir, Some(&task), &["--trace", trace.to_str().unwrap()]);
+    assert_eq!(run.code(), Some(0), "{}\n{}", run.stdout(), run.stderr());
+    let phases = run.summary.as_ref().unwrap()["phases"]
+        .as_array()
+        .unwrap()
+        .clone();
+    let reasons: Vec<(&str, &str)> = phases
+        .iter()
+        .map(|p| (p["action"].as_str().unwrap(), p["reason"].as_str().unwrap()))
+        .collect();
+    assert_eq!(
+        reasons[4..],
+        [("raise", "height reached"), ("reorient", "angle reached")],
+        "{reasons:?}"
+    );
+    // The tool ends 30° turned about the vertical, and higher than it disconnected.
+    let text = std::fs::read_to_string(&trace).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let last: Vec<f64> = text
+        .lines()
+        .rfind(|l| !l.starts_with('#'))
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap_or(f64::NAN))
+        .collect();
+    let col = |name: &str| last[header.iter().position(|h| *h == name).unwrap()];
+    assert!(
+        (col("tcp_yaw").to_degrees() - 30.0).abs() < 1.0,
+        "{}",
+        col("tcp_yaw")
+    );
+    assert!(col("tcp_z") > 0.075, "{}", col("tcp_z"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -9,6 +9,7 @@ use shared_types::{
     RobotState, Twist, UnknownCode,
 };
 
+use crate::filter::WrenchFilter;
 use crate::laws::{admittance, alignment, oscillation, regulated_push_speed, yaw_feedback};
 
 /// What one action does with one state.
@@ -49,6 +50,15 @@ fn wrap_angle(angle: f64) -> f64 {
 /// sample must not end a reach.
 pub const CONTACT_CONFIRM: u32 = 3;
 
+/// Time over which a translate ramps up to its speed, s. The sensor also feels the tool's own
+/// inertia: a step to 3 cm/s reads as a 2.5 N push back, which would end a translate that looks
+/// for a light object's 0.2 N at once. Ramped, the inertial force stays near 0.03 N.
+pub const TRANSLATE_RAMP_S: f64 = 0.5;
+
+/// Smallest contact force the lever arm `tau_z / F_y` is divided by, N: without contact the
+/// ratio means nothing, and must not become infinite.
+const LEVER_FORCE_FLOOR: f64 = 0.1;
+
 /// Sums of the wrench over a calibration window.
 #[derive(Debug, Clone, Default)]
 struct Window {
@@ -66,6 +76,7 @@ pub struct ActionRunner {
     confirmed: u32,
     window: Option<Window>,
     calibration: Option<[f64; 6]>,
+    filter: WrenchFilter,
     max_force: f64,
     max_torque_z: f64,
     travelled: f64,
@@ -118,6 +129,7 @@ impl ActionRunner {
             confirmed: 0,
             window: (command.params.calibration_time > 0.0).then(Window::default),
             calibration: None,
+            filter: WrenchFilter::new(command.params.wrench_filter_hz),
             max_force: 0.0,
             max_torque_z: 0.0,
             travelled: 0.0,
@@ -143,14 +155,7 @@ impl ActionRunner {
         let p = self.command.params;
         let window = self.window.as_mut()?;
         let w = &state.wrench;
-        let values = [
-            w.force[0],
-            w.force[1],
-            w.force[2],
-            w.torque[0],
-            w.torque[1],
-            w.torque[2],
-        ];
+        let values = w.components();
         if elapsed < p.calibration_time {
             for (sum, v) in window.sum.iter_mut().zip(values) {
                 *sum += v;
@@ -208,6 +213,7 @@ impl ActionRunner {
 
     /// The twist for this (validated) state, or the end of the action.
     pub fn step(&mut self, state: &RobotState) -> Step {
+        let state = &self.filter.apply(state);
         let rotation = orientation(state);
         let position = Vector3::from(state.tcp_pose.position);
         let start = *self.start.get_or_insert_with(|| {
@@ -250,7 +256,8 @@ impl ActionRunner {
                 if self.confirm(-force.y >= p.end_force) {
                     return Step::End(ActionOutcome::Done, EndReason::ObjectContact);
                 }
-                twist.linear[1] = p.speed;
+                let moving_for = elapsed - p.calibration_time.max(0.0);
+                twist.linear[1] = p.speed * (moving_for / TRANSLATE_RAMP_S).clamp(0.0, 1.0);
                 twist.linear[2] = admittance(force.z, p.support_force, p.support_damping, p.speed);
             }
             ActionKind::Push => {
@@ -261,7 +268,8 @@ impl ActionRunner {
                 let dragging = flags & action_flags::DRAG != 0;
                 // A push feels the object against its face; a drag feels it under the tool.
                 let contact = if dragging { force.z } else { -force.y };
-                if contact < p.lost_force {
+                // lost_force 0: the objects are too light to be felt, so loss is not judged.
+                if p.lost_force > 0.0 && contact < p.lost_force {
                     let since = *self.lost_since_ns.get_or_insert(state.stamp_ns);
                     if (state.stamp_ns - since) as f64 * 1e-9 >= p.lost_time {
                         return Step::End(ActionOutcome::Failed, EndReason::ContactLost);
@@ -274,7 +282,7 @@ impl ActionRunner {
                 } else {
                     // The contact's lever arm about the tool centre, |tau_z / F_y|: what the
                     // torque says about the offset, independent of how hard the object resists.
-                    let lever = torque_z / (-force.y).max(p.lost_force);
+                    let lever = torque_z / (-force.y).max(p.lost_force).max(LEVER_FORCE_FLOOR);
                     let aligning = flags & action_flags::ALIGN != 0;
                     let speed_limit = if aligning {
                         regulated_push_speed(p.speed, lever, p.regulation_lever)
@@ -375,7 +383,35 @@ mod tests {
             yaw_gain: 2.0,
             calibration_time: 0.0,
             timeout: 10.0,
+            wrench_filter_hz: 0.0,
         }
+    }
+
+    #[test]
+    fn filtered_reach_ignores_a_short_spike_but_not_lasting_contact() {
+        let filtered = ActionParams {
+            wrench_filter_hz: 20.0,
+            ..params()
+        };
+        let spike = |r: &mut ActionRunner| {
+            r.step(&state(0, [0.0; 3], [0.0; 3], 0.0));
+            (1..=5)
+                .map(|ms| r.step(&state(ms, [0.0; 3], [0.0, 0.0, 5.0], 0.0)))
+                .any(|s| matches!(s, Step::End(..)))
+        };
+        // Five 1 ms samples of 5 N: a noise burst to a filtered reach, contact to a raw one.
+        assert!(!spike(&mut runner(ActionKind::Reach, filtered, 0)));
+        assert!(spike(&mut runner(ActionKind::Reach, params(), 0)));
+        // Contact that lasts ends the filtered reach too, within a few time constants.
+        let mut r = runner(ActionKind::Reach, filtered, 0);
+        r.step(&state(0, [0.0; 3], [0.0; 3], 0.0));
+        let ended = (1..=100).find(|ms| {
+            matches!(
+                r.step(&state(*ms, [0.0; 3], [0.0, 0.0, 5.0], 0.0)),
+                Step::End(..)
+            )
+        });
+        assert!(matches!(ended, Some(5..=40)), "{ended:?}");
     }
 
     #[test]
@@ -411,14 +447,22 @@ mod tests {
     #[test]
     fn translate_ends_on_object_contact() {
         let mut r = runner(ActionKind::Translate, params(), 0);
-        let Step::Move(t) = r.step(&state(0, [0.0; 3], [0.0, -0.5, 2.0], 0.0)) else {
-            panic!()
-        };
-        assert_eq!(t.linear[1], 0.02);
-        r.step(&state(1, [0.0; 3], [0.0, -3.0, 2.0], 0.0));
-        r.step(&state(2, [0.0; 3], [0.0, -3.0, 2.0], 0.0));
+        // The speed ramps up over TRANSLATE_RAMP_S (0.5 s), so that the tool's inertia does
+        // not read as contact.
+        for (ms, speed) in [(0, 0.0), (250, 0.01), (600, 0.02)] {
+            let Step::Move(t) = r.step(&state(ms, [0.0; 3], [0.0, -0.1, 2.0], 0.0)) else {
+                panic!()
+            };
+            assert!(
+                (t.linear[1] - speed).abs() < 1e-12,
+                "{ms} ms: {:?}",
+                t.linear
+            );
+        }
+        r.step(&state(601, [0.0; 3], [0.0, -3.0, 2.0], 0.0));
+        r.step(&state(602, [0.0; 3], [0.0, -3.0, 2.0], 0.0));
         assert_eq!(
-            r.step(&state(3, [0.0; 3], [0.0, -3.0, 2.0], 0.0)),
+            r.step(&state(603, [0.0; 3], [0.0, -3.0, 2.0], 0.0)),
             Step::End(ActionOutcome::Done, EndReason::ObjectContact)
         );
     }

@@ -1,8 +1,9 @@
 //! The push controller: the paper's control laws as pure functions ([`laws`]), the execution of
-//! one atomic action with its end condition ([`actions`]), and the controller process
-//! ([`process`]).
+//! one atomic action with its end condition ([`actions`]), the wrench low-pass ([`filter`]),
+//! and the controller process ([`process`]).
 
 pub mod actions;
+pub mod filter;
 pub mod laws;
 pub mod process;
 
@@ -28,6 +29,7 @@ pub fn main_with(args: ControllerArgs) -> Result<()> {
             instance: args.service.instance.clone(),
             clock: args.service.clock,
             action_timeout: Duration::from_secs(10),
+            wait: args.service.wait_settings(),
         },
     )
 }
