@@ -160,13 +160,15 @@ fn parse_strategy(s: &str) -> Result<i32, String> {
         .ok_or_else(|| format!("strategy {n} is not emulated (10 or 20)"))
 }
 
-/// Thresholds for a loaded, shared machine: this checks the plumbing, not the timing.
+/// Thresholds for a loaded, shared machine: this checks the plumbing, not the timing. A shared
+/// VM freezes a vCPU for tens of milliseconds now and then (up to 63 ms seen by
+/// `supervisor bench`), so up to 40 answers in a row may go missing before the link falls back.
 pub fn lenient_quality() -> QualityThresholds {
     let level = QualityLevel {
         min_answer_rate: 0.5,
         max_latency_cycles: 1.0,
         max_jitter_cycles: 1.0,
-        max_consecutive_misses: 10,
+        max_consecutive_misses: 40,
     };
     QualityThresholds {
         perfect: level,

@@ -15,7 +15,7 @@ fn a_drop_burst_makes_the_krc_fall_back_and_the_driver_report_why() {
     let _slot = realtime();
     let name = instance("burst");
     let mut probe = Probe::open(&name);
-    // 60 answers lost in a row from cycle 400: far more than the 10 the thresholds allow.
+    // 60 answers lost in a row from cycle 400: more than the 40 the thresholds allow.
     let config = KrcConfig {
         faults: FaultConfig {
             drop_answers: Schedule::Burst {
