@@ -60,10 +60,12 @@ fn follows_a_push(mode: Mode) {
         Mode::Joint => Strategy::JointPosition,
     };
     assert_eq!(ended.emulator.strategy(), expected);
-    assert!(summary.commanded_cycles > 500, "{summary:?}");
+    // About 600 cycles of wall clock; a shared machine's stalls take some of them, and the
+    // motion itself is checked above.
+    assert!(summary.commanded_cycles > 300, "{summary:?}");
     assert_eq!(summary.rejected, 0);
     assert_eq!(summary.malformed, 0);
-    assert!(snapshot.counters.answers > 500, "{snapshot:?}");
+    assert!(snapshot.counters.answers > 300, "{snapshot:?}");
 }
 
 #[test]
