@@ -22,9 +22,8 @@ use runtime::timing::CycleTiming;
 use runtime::wait::{WaitSettings, WaitStrategy, DEFAULT_POLL_OFFSET_US, DEFAULT_SPIN_US};
 use runtime::{signals, ClockMode};
 use shared_types::schema::{default_task, load_task_file, ResolvedTask};
-use shared_types::{ActionCommand, ActionKind, ActionOutcome, ActionStatus, Topics};
+use shared_types::{ActionCommand, ActionKind, ActionOutcome, Topics};
 
-use crate::health::{Limits, Watch};
 use crate::launch::{fresh_instance, own_executable, run_dir, LaunchSpec, Services};
 use crate::run::{run, RunOptions};
 use crate::terminal::Verbosity;
@@ -320,20 +319,10 @@ fn run_stack(
     if let Err(e) = runtime::ipc::clean_up_dead_nodes() {
         tracing::warn!("could not clean up dead iceoryx2 nodes: {e:#}");
     }
-    let topics = Topics::new(&instance);
     let node = runtime::ipc::node("supervisor", &instance)?;
-    let actions =
-        Outbox::<ActionCommand>::open(&node, &topics.action_command(), TopicKind::Ordered)?;
-    let reports = Inbox::<ActionStatus>::open(&node, &topics.action_status(), TopicKind::Ordered)?;
     // The same subscribers as `supervisor run`, so that the plant notifies as many listeners.
-    let mut watch = Watch::new(
-        Inbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?,
-        Inbox::open(&node, &topics.twist_command(), TopicKind::Cyclic)?,
-        Inbox::open(&node, &topics.object_poses(), TopicKind::Cyclic)?,
-        Inbox::open(&node, &topics.link_diagnostics(), TopicKind::Cyclic)?,
-        &instance,
-        Limits::for_clock(ClockMode::Realtime),
-    );
+    let (actions, reports, mut watch) =
+        crate::run::supervisor_ports(&node, &instance, ClockMode::Realtime)?;
     let spec = LaunchSpec {
         instance: &instance,
         task_file: &task_file,

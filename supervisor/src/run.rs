@@ -87,6 +87,28 @@ fn lockstep_cpu(instance: &str) -> usize {
     cpus[(hash % cpus.len() as u64) as usize]
 }
 
+/// The supervisor's ports on an instance: actions out, action reports in, and the health
+/// watch on every cyclic topic.
+pub(crate) fn supervisor_ports(
+    node: &iceoryx2::node::Node<runtime::ipc::Service>,
+    instance: &str,
+    clock: ClockMode,
+) -> Result<(Outbox<ActionCommand>, Inbox<ActionStatus>, Watch)> {
+    let topics = Topics::new(instance);
+    let actions =
+        Outbox::<ActionCommand>::open(node, &topics.action_command(), TopicKind::Ordered)?;
+    let reports = Inbox::<ActionStatus>::open(node, &topics.action_status(), TopicKind::Ordered)?;
+    let watch = Watch::new(
+        Inbox::open(node, &topics.robot_state(), TopicKind::Cyclic)?,
+        Inbox::open(node, &topics.twist_command(), TopicKind::Cyclic)?,
+        Inbox::open(node, &topics.object_poses(), TopicKind::Cyclic)?,
+        Inbox::open(node, &topics.link_diagnostics(), TopicKind::Cyclic)?,
+        instance,
+        Limits::for_clock(clock),
+    );
+    Ok((actions, reports, watch))
+}
+
 /// Run a task to its end. `Ok(summary)` also for a failed task; `Err` only when the stack
 /// could not be brought up at all.
 pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
@@ -106,19 +128,8 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         Err(e) => tracing::warn!("could not clean up dead iceoryx2 nodes: {e:#}"),
     }
 
-    let topics = Topics::new(&instance);
     let node = runtime::ipc::node("supervisor", &instance)?;
-    let actions =
-        Outbox::<ActionCommand>::open(&node, &topics.action_command(), TopicKind::Ordered)?;
-    let reports = Inbox::<ActionStatus>::open(&node, &topics.action_status(), TopicKind::Ordered)?;
-    let mut watch = Watch::new(
-        Inbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?,
-        Inbox::open(&node, &topics.twist_command(), TopicKind::Cyclic)?,
-        Inbox::open(&node, &topics.object_poses(), TopicKind::Cyclic)?,
-        Inbox::open(&node, &topics.link_diagnostics(), TopicKind::Cyclic)?,
-        &instance,
-        Limits::for_clock(options.clock),
-    );
+    let (actions, reports, mut watch) = supervisor_ports(&node, &instance, options.clock)?;
 
     let exe = match &options.service_exe {
         Some(exe) => exe.clone(),
