@@ -260,6 +260,8 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     let mut next_index = 0usize;
     let mut phases: Vec<PhaseRecord> = Vec::new();
     let mut failure: Option<String> = None;
+    // Set when the controller reported an action as failed (it is then waiting for the next).
+    let mut action_failed = false;
     let mut started_at: Option<f64> = None;
 
     let send_next = |index: usize| -> Result<()> { actions.send(task.task.command(index)) };
@@ -332,6 +334,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
                     ));
                     phases.push(record);
                     if !done {
+                        action_failed = true;
                         let detail = match report.detail() {
                             "" => String::new(),
                             d => format!(" (`{d}`)"),
@@ -365,9 +368,10 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
 
     // Safe stop. In lockstep after a completed sequence the plant is frozen, waiting for the
     // answer to the state at which the last action ended: simulated time stands still, and
-    // stopping it right there keeps the end of the trace deterministic. Otherwise the
-    // controller is told to hold still first.
-    let frozen = options.clock == ClockMode::Lockstep && failure.is_none();
+    // stopping it right there keeps the end of the trace deterministic. The same holds after
+    // an action the controller failed: it then waits for the next action before answering.
+    // Otherwise the controller is told to hold still first.
+    let frozen = options.clock == ClockMode::Lockstep && (failure.is_none() || action_failed);
     if !frozen {
         let _ = actions.send(ActionCommand {
             seq: sequence.len() as u64 + 1,
