@@ -131,7 +131,7 @@ pub enum Command {
     FriDriver(fri_driver::driver::DriverArgs),
     /// (internal) The KRC emulator, with the simulated physics.
     #[command(hide = true, name = "krc-sim")]
-    KrcSim(fri_driver::krc_sim::KrcSimArgs),
+    KrcSim(krc_emulator::sim::KrcSimArgs),
 }
 
 /// The folder of a file (the current one for a bare name).
@@ -180,7 +180,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
         Command::FriDriver(args) => {
             runtime::service::exit_code(fri_driver::driver::main_with(args))
         }
-        Command::KrcSim(args) => runtime::service::exit_code(fri_driver::krc_sim::main_with(args)),
+        Command::KrcSim(args) => runtime::service::exit_code(krc_emulator::sim::main_with(args)),
         Command::Plot { run, out, task } => list_files(plot(&run, out, task)),
         Command::Csv { run, out } => {
             let dir = out.unwrap_or_else(|| beside(&run));

@@ -278,7 +278,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
             let why = match watch.last_link.map(|l| l.last_fallback) {
                 Some(code) if code != 0 && service == "fri-driver" => format!(
                     "; the KRC left command mode: {}",
-                    fri_driver::krc::describe_fault_code(code as u16)
+                    fri_driver::protocol::describe_fault_code(code as u16)
                 ),
                 _ => String::new(),
             };

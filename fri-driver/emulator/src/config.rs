@@ -6,8 +6,8 @@
 
 use thiserror::Error;
 
-use crate::codec::{CmdFlags, ControlMode};
-use crate::lwr::{JOINT_LIMITS_RAD, N_JOINTS};
+use fri_driver::lwr::{JOINT_LIMITS_RAD, N_JOINTS};
+use fri_driver::protocol::Strategy;
 
 use super::faults::FaultConfig;
 
@@ -15,56 +15,6 @@ use super::faults::FaultConfig;
 pub const MIN_CYCLE_MS: u32 = 1;
 /// Longest cycle `friOpen` accepts, ms.
 pub const MAX_CYCLE_MS: u32 = 100;
-
-/// Control strategy of the emulated KRL program.
-///
-/// Joint impedance (KRL 30) exists on the real controller but is not emulated.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum Strategy {
-    /// Joint position control, KRL strategy 10.
-    #[default]
-    JointPosition,
-    /// Cartesian impedance control, KRL strategy 20. The emulator treats it as infinitely
-    /// stiff: the flange goes where it is commanded, within the joint speed caps. `JNTPOS`
-    /// may be set (and is then checked for mirroring at the start), but the null-space
-    /// command it carries is not emulated.
-    CartesianImpedance,
-}
-
-impl Strategy {
-    /// The strategy number KRL programs use (10 or 20).
-    pub const fn krl_number(self) -> i32 {
-        match self {
-            Strategy::JointPosition => 10,
-            Strategy::CartesianImpedance => 20,
-        }
-    }
-
-    /// The strategy for a KRL strategy number, `None` if not emulated.
-    pub const fn from_krl_number(n: i32) -> Option<Self> {
-        match n {
-            10 => Some(Strategy::JointPosition),
-            20 => Some(Strategy::CartesianImpedance),
-            _ => None,
-        }
-    }
-
-    /// The value reported in `robot.control`.
-    pub const fn control_mode(self) -> ControlMode {
-        match self {
-            Strategy::JointPosition => ControlMode::JointPosition,
-            Strategy::CartesianImpedance => ControlMode::CartesianImpedance,
-        }
-    }
-
-    /// The command field the strategy cannot do without.
-    pub const fn required_flag(self) -> CmdFlags {
-        match self {
-            Strategy::JointPosition => CmdFlags::JNTPOS,
-            Strategy::CartesianImpedance => CmdFlags::CARTPOS,
-        }
-    }
-}
 
 /// What the link must achieve, over the statistics window, to earn one quality level.
 ///

@@ -13,12 +13,13 @@
 use nalgebra::Isometry3;
 use thiserror::Error;
 
-use crate::codec::{
+use fri_driver::codec::{
     Cmd, CmdFlags, CodecError, InterfaceState, KrlData, Msr, Quality, Statistics, MSR_SIZE,
 };
-use crate::lwr::{JointVector, N_JOINTS};
+use fri_driver::lwr::{JointVector, N_JOINTS};
+use fri_driver::protocol::Strategy;
 
-use super::config::{ConfigError, Impedance, KrcConfig, Strategy};
+use super::config::{ConfigError, Impedance, KrcConfig};
 use super::fallback::Fallback;
 use super::faults::XorShift64;
 use super::motion::{follow, speed_caps};
@@ -354,7 +355,7 @@ impl KrcEmulator {
     }
 
     /// The KRL variables `$FRI_TO_*` sent with every measurement. The handshake's own
-    /// variables (see [`handshake`](super::handshake)) are overwritten each cycle.
+    /// variables (see [`protocol`](fri_driver::protocol)) are overwritten each cycle.
     pub fn krl_out_mut(&mut self) -> &mut KrlData {
         &mut self.krl_out
     }

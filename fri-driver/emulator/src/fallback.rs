@@ -2,27 +2,9 @@
 
 use std::fmt;
 
-use crate::codec::{CmdFlags, Quality};
-use crate::lwr::KinematicsError;
-
-use super::config::Strategy;
-
-/// Upper-case level names, as the KRC displays them.
-pub fn quality_name(q: Quality) -> &'static str {
-    match q {
-        Quality::Unacceptable => "UNACCEPTABLE",
-        Quality::Bad => "BAD",
-        Quality::Ok => "OK",
-        Quality::Perfect => "PERFECT",
-    }
-}
-
-fn strategy_name(s: Strategy) -> &'static str {
-    match s {
-        Strategy::JointPosition => "joint position (10)",
-        Strategy::CartesianImpedance => "Cartesian impedance (20)",
-    }
-}
+use fri_driver::codec::{CmdFlags, Quality};
+use fri_driver::lwr::KinematicsError;
+use fri_driver::protocol::{fault, quality_name, Strategy};
 
 /// A fault that stops the drives and puts the interface back in monitor mode.
 ///
@@ -100,45 +82,21 @@ pub enum FallbackReason {
 }
 
 impl FallbackReason {
-    /// Numeric code reported in `robot.error` and in the handshake's fault field. The codes
-    /// are the emulator's own; KUKA's message numbers are not public.
+    /// Numeric code reported in `robot.error` and in the handshake's fault field
+    /// ([`fault`]).
     pub const fn code(&self) -> u16 {
         match self {
-            FallbackReason::QualityTooLow { .. } => 1,
-            FallbackReason::JointLimit { .. } => 2,
-            FallbackReason::JointSpeed { .. } => 3,
-            FallbackReason::CmdFlagsChanged { .. } => 4,
-            FallbackReason::StrategyChanged { .. } => 5,
-            FallbackReason::UnmirroredJointSetpoint { .. } => 6,
-            FallbackReason::UnmirroredCartesianFrame { .. } => 7,
-            FallbackReason::UnsupportedStrategy { .. } => 8,
-            FallbackReason::UnsuitableCmdFlags { .. } => 9,
-            FallbackReason::InverseKinematics(_) => 10,
+            FallbackReason::QualityTooLow { .. } => fault::QUALITY_TOO_LOW,
+            FallbackReason::JointLimit { .. } => fault::JOINT_LIMIT,
+            FallbackReason::JointSpeed { .. } => fault::JOINT_SPEED,
+            FallbackReason::CmdFlagsChanged { .. } => fault::CMD_FLAGS_CHANGED,
+            FallbackReason::StrategyChanged { .. } => fault::STRATEGY_CHANGED,
+            FallbackReason::UnmirroredJointSetpoint { .. } => fault::UNMIRRORED_JOINT_SETPOINT,
+            FallbackReason::UnmirroredCartesianFrame { .. } => fault::UNMIRRORED_CARTESIAN_FRAME,
+            FallbackReason::UnsupportedStrategy { .. } => fault::UNSUPPORTED_STRATEGY,
+            FallbackReason::UnsuitableCmdFlags { .. } => fault::UNSUITABLE_CMD_FLAGS,
+            FallbackReason::InverseKinematics(_) => fault::INVERSE_KINEMATICS,
         }
-    }
-}
-
-/// What a fault code reported in `$FRI_TO_INT[2]` (and `robot.error`) means, for a remote
-/// that sees only the number. Codes 1 to 10 are [`FallbackReason::code`]s; 11 is
-/// [`FAULT_LEFT_COMMAND_MODE`](super::handshake::FAULT_LEFT_COMMAND_MODE), reported by the
-/// robot's KRL program when it sees command mode end for a reason it cannot tell.
-pub fn describe_fault_code(code: u16) -> &'static str {
-    match code {
-        0 => "no fault",
-        1 => "communication quality fell below BAD",
-        2 => "the setpoint violated a joint position limit",
-        3 => "the setpoint violated a joint speed cap",
-        4 => "cmdFlags changed in command mode",
-        5 => "the control strategy changed in command mode",
-        6 => "interpolation error: jntPos did not mirror the setpoint",
-        7 => "interpolation error: cartPos did not mirror the current frame",
-        8 => "the requested control strategy is not available",
-        9 => "cmdFlags do not fit the requested strategy",
-        10 => "the Cartesian setpoint cannot be reached",
-        11 => {
-            "command mode ended for a reason the KRL program cannot see (check the KRC's messages)"
-        }
-        _ => "unknown fault code",
     }
 }
 
@@ -212,7 +170,7 @@ impl fmt::Display for FallbackReason {
                 f,
                 "start refused: cmdFlags {:#06x} do not fit the {} strategy",
                 flags.0,
-                strategy_name(strategy)
+                strategy.name()
             ),
             FallbackReason::InverseKinematics(e) => write!(
                 f,

@@ -3,8 +3,8 @@
 //! Faults are decided per cycle by a [`Schedule`]. Random schedules draw from a seeded
 //! [`XorShift64`], so a faulty run is reproducible from its seed.
 
-use crate::codec::layout::{msr, DATAGRAM_ID, PACKET_SIZE};
-use crate::codec::MSR_SIZE;
+use fri_driver::codec::layout::{msr, DATAGRAM_ID, PACKET_SIZE};
+use fri_driver::codec::MSR_SIZE;
 
 use super::config::{check_fraction, check_non_negative, ConfigError};
 

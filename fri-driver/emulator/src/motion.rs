@@ -3,8 +3,8 @@
 
 use nalgebra::Isometry3;
 
-pub(crate) use crate::lwr::pose_error;
-use crate::lwr::{
+pub(crate) use fri_driver::lwr::pose_error;
+use fri_driver::lwr::{
     dls_joint_velocities, forward_kinematics, JointVector, KinematicsError, JOINT_LIMITS_RAD,
     JOINT_SPEED_LIMITS_RAD_S,
 };

@@ -1,6 +1,6 @@
 //! Link statistics over the last 100 packets, and the quality they earn.
 
-use crate::codec::{Quality, Statistics};
+use fri_driver::codec::{Quality, Statistics};
 
 use super::config::{QualityLevel, QualityThresholds};
 

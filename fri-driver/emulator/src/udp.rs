@@ -14,13 +14,11 @@ use std::time::{Duration, Instant};
 
 use thiserror::Error;
 
-use crate::codec::CodecError;
+use fri_driver::codec::CodecError;
+use fri_driver::lwr::N_JOINTS;
+use fri_driver::protocol::DEFAULT_REMOTE_PORT;
 
-use super::emulator::{KrcEmulator, MsrDatagram};
-use crate::lwr::N_JOINTS;
-
-/// KUKA's default FRI port on the remote PC.
-pub const DEFAULT_REMOTE_PORT: u16 = 49938;
+use crate::emulator::{KrcEmulator, MsrDatagram};
 
 /// Receive buffer size: larger than any FRI datagram, so an oversized one is seen whole
 /// and rejected for its length instead of being cut to size.

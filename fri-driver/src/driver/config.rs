@@ -9,9 +9,8 @@ use runtime::service::ServiceArgs;
 use shared_types::schema::Limits;
 
 use crate::codec::CmdFlags;
-use crate::krc::udp::DEFAULT_REMOTE_PORT;
-use crate::krc::Strategy;
 use crate::mounting::{parse_numbers, Mounting, MountingArgs};
+use crate::protocol::{Strategy, DEFAULT_REMOTE_PORT};
 
 use super::link::Wait;
 

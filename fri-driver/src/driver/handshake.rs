@@ -1,5 +1,5 @@
 //! The driver's side of the start/stop handshake with the KRL program (defined in
-//! [`crate::krc::handshake`]), as a state machine stepped once per measurement.
+//! [`crate::protocol`]), as a state machine stepped once per measurement.
 //!
 //! Every wait is bounded, and every way of not getting (or losing) command mode ends in a
 //! [`LinkFault`] whose message says what the KRC reported.
@@ -9,8 +9,7 @@ use std::time::Duration;
 use thiserror::Error;
 
 use crate::codec::{InterfaceState, Msr, Quality};
-use crate::krc::handshake::{Grant, Request, FAULT_LEFT_COMMAND_MODE};
-use crate::krc::{describe_fault_code, quality_name, Strategy};
+use crate::protocol::{describe_fault_code, fault, quality_name, Grant, Request, Strategy};
 
 /// Where the handshake is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -316,7 +315,7 @@ impl Handshake {
                     return None;
                 }
                 let code = match grant.fault_code {
-                    0 => FAULT_LEFT_COMMAND_MODE,
+                    0 => fault::LEFT_COMMAND_MODE,
                     code => code,
                 };
                 let fault = LinkFault::LeftCommandMode {
@@ -468,7 +467,7 @@ mod tests {
         let Some(Event::Failed(fault)) = s.step(&monitor(Quality::Ok), 1.0, false) else {
             panic!("fallback not seen");
         };
-        assert_eq!(fault.fallback_code(), u32::from(FAULT_LEFT_COMMAND_MODE));
+        assert_eq!(fault.fallback_code(), u32::from(fault::LEFT_COMMAND_MODE));
     }
 
     #[test]

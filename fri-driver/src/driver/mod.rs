@@ -32,7 +32,7 @@ use runtime::ipc::{Inbox, Outbox, Service, TopicKind};
 use runtime::{signals, ClockMode};
 use shared_types::{status, LinkDiagnostics, RobotState, Topics, TwistCommand};
 
-use crate::krc::{describe_fault_code, quality_name};
+use crate::protocol::{describe_fault_code, quality_name};
 
 pub use config::{
     CartImpedance, CartMirror, DriverArgs, DriverOptions, KrcWrenchFrame, Mode, MotionLimits,

@@ -9,10 +9,10 @@ use std::time::{Duration, Instant};
 
 use fri_driver::codec::InterfaceState;
 use fri_driver::driver::{Driver, DriverOptions, DriverSummary};
-use fri_driver::krc::udp::{LoopbackRunner, RunSummary, UdpConfig};
-use fri_driver::krc::{Counters, KrcConfig, KrcEmulator};
-use fri_driver::krc_sim::lenient_quality;
 use iceoryx2::node::Node;
+use krc_emulator::sim::lenient_quality;
+use krc_emulator::udp::{LoopbackRunner, RunSummary, UdpConfig};
+use krc_emulator::{Counters, KrcConfig, KrcEmulator};
 use runtime::ipc::{Inbox, Outbox, Service, TopicKind};
 use shared_types::schema::default_task;
 use shared_types::{Frame, LinkDiagnostics, RobotState, Topics, Twist, TwistCommand};

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use fri_driver::codec::{Msr, MSR_SIZE};
 use fri_driver::driver::{DriverOptions, Timeouts};
-use fri_driver::krc::{FallbackReason, FaultConfig, KrcConfig, Schedule};
+use krc_emulator::{FallbackReason, FaultConfig, KrcConfig, Schedule};
 
 use crate::harness::{driver_options, instance, lenient_config, realtime, Probe, Stack};
 

@@ -4,7 +4,7 @@ use std::time::Duration;
 
 use fri_driver::codec::InterfaceState;
 use fri_driver::driver::Mode;
-use fri_driver::krc::Strategy;
+use fri_driver::protocol::Strategy;
 use shared_types::status;
 
 use crate::harness::{distance, driver_options, instance, lenient_config, realtime, Probe, Stack};

@@ -3,7 +3,7 @@
 
 use std::io::Read;
 use std::net::UdpSocket;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::thread;
 use std::time::{Duration, Instant};
@@ -85,6 +85,18 @@ fn free_udp_port() -> u16 {
         .expect("a free port")
 }
 
+/// `krc-sim` belongs to the emulator's package, so cargo names no path for it here; it is
+/// built beside this package's binaries by a workspace build (`cargo build -p krc-emulator`).
+fn krc_sim() -> PathBuf {
+    let path = Path::new(env!("CARGO_BIN_EXE_fri-driver")).with_file_name("krc-sim");
+    assert!(
+        path.is_file(),
+        "{} is missing: build it with `cargo build -p krc-emulator`",
+        path.display()
+    );
+    path
+}
+
 fn task_file(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join("fri-driver-tests");
     std::fs::create_dir_all(&dir).expect("scratch directory");
@@ -101,7 +113,7 @@ fn the_processes_start_in_the_scene_and_the_driver_stops_cleanly_on_sigterm() {
     let port = free_udp_port().to_string();
     let task_arg = task.to_str().expect("utf-8 path");
     let mut krc = Spawned::start(
-        Command::new(env!("CARGO_BIN_EXE_krc-sim"))
+        Command::new(krc_sim())
             .args([
                 "--port",
                 &port,

@@ -1,10 +1,10 @@
 //! `krc-sim`: the KRC emulator on loopback UDP, for running a remote against without a
-//! robot (see [`fri_driver::krc_sim`]).
+//! robot (see [`krc_emulator::sim`]).
 
 use clap::Parser;
 
 fn main() -> std::process::ExitCode {
-    runtime::service::exit_code(fri_driver::krc_sim::main_with(
-        fri_driver::krc_sim::KrcSimArgs::parse(),
+    runtime::service::exit_code(krc_emulator::sim::main_with(
+        krc_emulator::sim::KrcSimArgs::parse(),
     ))
 }

@@ -2,12 +2,12 @@
 
 use nalgebra::{Isometry3, Vector3};
 
-use crate::codec::{isometry_to_frame, Header, InterfaceInfo, InterfaceState, Msr, RobotInfo};
-use crate::lwr::{forward_kinematics, jacobian, JointVector, Twist, N_JOINTS};
+use fri_driver::codec::{isometry_to_frame, Header, InterfaceInfo, InterfaceState, Msr, RobotInfo};
+use fri_driver::lwr::{forward_kinematics, jacobian, JointVector, Twist, N_JOINTS};
+use fri_driver::protocol::Grant;
 
 use super::{KrcEmulator, DRIVES_POWERED, DRIVE_TEMPERATURE_C};
-use crate::krc::config::TcpWrenchFrame;
-use crate::krc::handshake::Grant;
+use crate::config::TcpWrenchFrame;
 
 impl KrcEmulator {
     pub(super) fn build_measurement(&mut self, now_s: f64) -> Msr {

@@ -3,14 +3,14 @@
 
 use nalgebra::Isometry3;
 
-use crate::codec::{Cmd, CmdFlags, InterfaceState};
-use crate::lwr::{forward_kinematics, JointVector, JOINT_LIMITS_RAD};
+use fri_driver::codec::{Cmd, CmdFlags, InterfaceState};
+use fri_driver::lwr::{forward_kinematics, JointVector, JOINT_LIMITS_RAD};
+use fri_driver::protocol::{Request, Strategy};
 
 use super::{Granted, KrcEmulator};
-use crate::krc::config::{CartMirrorReference, Strategy};
-use crate::krc::fallback::{Fallback, FallbackReason};
-use crate::krc::handshake::Request;
-use crate::krc::motion::{cartesian_setpoint, check_joint_command, check_limits, pose_error};
+use crate::config::CartMirrorReference;
+use crate::fallback::{Fallback, FallbackReason};
+use crate::motion::{cartesian_setpoint, check_joint_command, check_limits, pose_error};
 
 impl KrcEmulator {
     pub(super) fn monitor_cycle(&mut self, answer: Option<Cmd>, now_s: f64) {

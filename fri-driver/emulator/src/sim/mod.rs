@@ -17,19 +17,20 @@ use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
+use fri_driver::codec::InterfaceState;
+use fri_driver::lwr::JointVector;
+use fri_driver::mounting::{parse_numbers, MountingArgs};
+use fri_driver::protocol::{quality_name, Strategy, DEFAULT_REMOTE_PORT};
 use runtime::ipc::{Outbox, TopicKind};
 use runtime::{signals, ClockMode};
 use shared_types::schema::load_task_file;
 use shared_types::{ObjectPoses, Topics};
 
-use crate::codec::InterfaceState;
-use crate::krc::udp::{LoopbackRunner, UdpConfig, DEFAULT_REMOTE_PORT};
-use crate::krc::{
-    quality_name, Corruption, FaultConfig, KrcConfig, KrcEmulator, MsrDatagram, QualityLevel,
-    QualityThresholds, Schedule, Strategy, TcpWrenchFrame, MAX_WRENCH,
+use crate::udp::{LoopbackRunner, UdpConfig};
+use crate::{
+    Corruption, FaultConfig, KrcConfig, KrcEmulator, MsrDatagram, QualityLevel, QualityThresholds,
+    Schedule, TcpWrenchFrame, MAX_WRENCH,
 };
-use crate::lwr::JointVector;
-use crate::mounting::{parse_numbers, MountingArgs};
 
 use latency::LatencyHistogram;
 use world::{start_joints, WorldCoupling};

@@ -8,8 +8,8 @@ use shared_types::schema::Scene;
 use shared_types::{ObjectPoses, MAX_OBJECTS};
 use sim_plant::world::World;
 
-use crate::lwr::{forward_kinematics, inverse_kinematics, JointVector};
-use crate::mounting::{shift_wrench, Mounting};
+use fri_driver::lwr::{forward_kinematics, inverse_kinematics, JointVector};
+use fri_driver::mounting::{shift_wrench, Mounting};
 
 /// Iterations and tolerance of the start-pose solution: far more than needed, solved once.
 const IK_ITERATIONS: usize = 500;
@@ -138,7 +138,7 @@ impl WorldCoupling {
             .zip(self.world.object_poses())
             .take(MAX_OBJECTS)
         {
-            *slot = crate::driver::report::pose(&pose);
+            *slot = fri_driver::driver::report::pose(&pose);
             poses.count += 1;
         }
         poses
@@ -148,7 +148,7 @@ impl WorldCoupling {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::krc::KrcConfig;
+    use crate::KrcConfig;
     use shared_types::schema::default_task;
 
     fn seed() -> JointVector {
@@ -164,7 +164,7 @@ mod tests {
         let want = start_tcp(task.scene());
         assert!((tcp.translation.vector - want.translation.vector).norm() < 1e-9);
         assert!(tcp.rotation.angle_to(&want.rotation) < 1e-9);
-        assert!(crate::lwr::within_joint_limits(&q));
+        assert!(fri_driver::lwr::within_joint_limits(&q));
     }
 
     #[test]

@@ -1,8 +1,6 @@
 //! Validation of the emulator's configuration.
 
-use fri_driver::krc::{
-    ConfigError, FaultConfig, KrcConfig, KrcEmulator, QualityThresholds, Schedule,
-};
+use krc_emulator::{ConfigError, FaultConfig, KrcConfig, KrcEmulator, QualityThresholds, Schedule};
 
 fn refused(config: KrcConfig) -> ConfigError {
     KrcEmulator::new(config).expect_err("configuration must be refused")

@@ -2,8 +2,8 @@
 //! and latencies count from the actual send.
 
 use fri_driver::codec::Msr;
-use fri_driver::krc::KrcConfig;
 use fri_driver::lwr::{forward_kinematics, JointVector};
+use krc_emulator::KrcConfig;
 
 use crate::remote::{emulator, enter_command_mode, next_time, ScriptedRemote, LATENCY_S};
 

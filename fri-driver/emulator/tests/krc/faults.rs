@@ -1,7 +1,7 @@
 //! Injected faults: random drops and damaged outgoing measurements.
 
 use fri_driver::codec::{CodecError, Msr, MSR_SIZE};
-use fri_driver::krc::{
+use krc_emulator::{
     Corruption, Counters, FaultConfig, KrcConfig, KrcEmulator, Schedule, CORRUPT_DATAGRAM_ID,
     CORRUPT_PACKET_SIZE,
 };

@@ -1,7 +1,7 @@
 //! The KRL handshake and the rules for entering and leaving command mode.
 
 use fri_driver::codec::{CmdFlags, ControlMode, InterfaceState, Quality};
-use fri_driver::krc::{FallbackReason, Grant, KrcConfig, Request, Strategy, DRIVES_POWERED};
+use krc_emulator::{FallbackReason, Grant, KrcConfig, Request, Strategy, DRIVES_POWERED};
 
 use crate::remote::{cycle, cycle_with, emulator, enter_command_mode, run, ScriptedRemote};
 

@@ -2,10 +2,10 @@
 //! kinematics and wrench.
 
 use fri_driver::codec::{InterfaceState, Msr};
-use fri_driver::krc::{FallbackReason, KrcConfig, Strategy, TcpWrenchFrame};
 use fri_driver::lwr::{
     forward_kinematics, jacobian, JointVector, Twist, JOINT_LIMITS_RAD, JOINT_SPEED_LIMITS_RAD_S,
 };
+use krc_emulator::{FallbackReason, KrcConfig, Strategy, TcpWrenchFrame};
 use nalgebra::Vector3;
 
 use crate::remote::{cycle, emulator, enter_command_mode, next_time, ScriptedRemote};

@@ -1,7 +1,7 @@
 //! Quality levels and the fallback they cause.
 
 use fri_driver::codec::{InterfaceState, Quality};
-use fri_driver::krc::{FallbackReason, FaultConfig, KrcConfig, RejectedCommand, Schedule};
+use krc_emulator::{FallbackReason, FaultConfig, KrcConfig, RejectedCommand, Schedule};
 
 use crate::remote::{
     cycle, emulator, enter_command_mode, next_time, run, ScriptedRemote, LATENCY_S,

@@ -1,7 +1,7 @@
 //! A scripted remote and a cycle driver shared by the tests.
 
 use fri_driver::codec::{Cmd, CmdFlags, Header, Msr, CMD_SIZE};
-use fri_driver::krc::{KrcConfig, KrcEmulator, Request, Strategy};
+use krc_emulator::{KrcConfig, KrcEmulator, Request, Strategy};
 use nalgebra::Isometry3;
 
 /// Time between a measurement and its answer in the scripted runs, s.

@@ -1,7 +1,7 @@
 //! Sequence counters, statistics and the handling of datagrams that are not answers.
 
 use fri_driver::codec::{Cmd, InterfaceState, Msr, Quality, CMD_SIZE};
-use fri_driver::krc::{KrcConfig, RejectedCommand, STATS_WINDOW};
+use krc_emulator::{KrcConfig, RejectedCommand, STATS_WINDOW};
 
 use crate::remote::{cycle, emulator, enter_command_mode, next_time, ScriptedRemote, LATENCY_S};
 

@@ -6,8 +6,8 @@ use std::thread;
 use std::time::Duration;
 
 use fri_driver::codec::{InterfaceState, Msr, MSR_SIZE};
-use fri_driver::krc::udp::{run_loopback, LoopbackRunner, UdpConfig, UdpError};
-use fri_driver::krc::{KrcConfig, KrcEmulator, QualityLevel, QualityThresholds};
+use krc_emulator::udp::{run_loopback, LoopbackRunner, UdpConfig, UdpError};
+use krc_emulator::{KrcConfig, KrcEmulator, QualityLevel, QualityThresholds};
 
 use crate::remote::ScriptedRemote;
 
