@@ -17,17 +17,18 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use nalgebra::{UnitQuaternion, Vector3};
-use runtime::clock::{now_ns, Ticker};
+use iceoryx2::node::Node;
+use runtime::clock::{now_ns, Tick, Ticker};
 use runtime::gate::{Admitted, CommandGate, GateLimits};
-use runtime::ipc::{Inbox, Outbox, TopicKind};
+use runtime::ipc::{Inbox, Outbox, Service, TopicKind};
+use runtime::plant::{
+    idle, last_held, object_poses, robot_state, twist_in_world, GateReports, PlantLoop, Reading,
+};
 use runtime::timing::TimingLog;
 use runtime::wait::{await_message, plan_for_answer, Receive, WaitSettings, WaitStrategy};
 use runtime::{signals, ClockMode};
 use shared_types::schema::ResolvedTask;
-use shared_types::{
-    status, Frame, ObjectPoses, Pose, RobotState, Topics, Twist, TwistCommand, Wrench, MAX_OBJECTS,
-};
+use shared_types::{status, ObjectPoses, RobotState, Topics, TwistCommand};
 
 use crate::sensor::SensorModel;
 use crate::trace::Trace;
@@ -103,261 +104,289 @@ pub struct PlantSummary {
     pub rejected: u64,
 }
 
-fn to_pose(iso: &nalgebra::Isometry3<f64>) -> Pose {
-    let q = iso.rotation.quaternion();
-    Pose {
-        position: iso.translation.vector.into(),
-        orientation: [q.i, q.j, q.k, q.w],
-    }
-}
-
-fn robot_state(
-    seq: u64,
-    stamp_ns: u64,
-    sensed: &Sensed,
-    gate: &CommandGate,
-    last: &Admitted,
-) -> RobotState {
-    RobotState {
-        seq,
-        stamp_ns,
-        tcp_pose: to_pose(&sensed.tcp),
-        tcp_twist: Twist {
-            linear: sensed.tcp_linear.into(),
-            angular: sensed.tcp_angular.into(),
-        },
-        wrench: Wrench {
-            force: sensed.force.into(),
-            torque: sensed.torque.into(),
-        },
-        wrench_frame: Frame::Tool as u32,
-        status: last.status | status::SIMULATED,
-        applied_command_seq: last.command_seq.unwrap_or(u64::MAX),
-        commands_missed: gate.missed,
-        commands_clamped: gate.clamped,
-        commands_rejected: gate.rejected,
-        // Stamped right before publishing.
-        sent_ns: 0,
-    }
-}
-
-/// The admitted twist in the world frame, rotating tool-frame twists by the TCP orientation.
-fn world_twist(
-    admitted: &Admitted,
-    tcp_rotation: &UnitQuaternion<f64>,
-) -> (Vector3<f64>, Vector3<f64>) {
-    let linear = Vector3::from(admitted.twist.linear);
-    let angular = Vector3::from(admitted.twist.angular);
-    match admitted.frame {
-        Frame::World => (linear, angular),
-        Frame::Tool => (tcp_rotation * linear, tcp_rotation * angular),
+/// What the world and the sensor tell, as the stack's robot state reports it.
+fn reading(sensed: &Sensed) -> Reading {
+    Reading {
+        tcp: sensed.tcp,
+        linear: sensed.tcp_linear,
+        angular: sensed.tcp_angular,
+        force: sensed.force,
+        torque: sensed.torque,
     }
 }
 
 /// Run the plant until a termination signal (or `max_cycles`).
 pub fn run(task: &ResolvedTask, options: &PlantOptions) -> Result<PlantSummary> {
-    let topics = Topics::new(&options.instance);
-    let node = runtime::ipc::node("plant", &options.instance)?;
-    let states = Outbox::<RobotState>::open(&node, &topics.robot_state(), TopicKind::Cyclic)?;
-    let truth = Outbox::<ObjectPoses>::open(&node, &topics.object_poses(), TopicKind::Cyclic)?;
-    let mut commands =
-        Inbox::<TwistCommand>::open(&node, &topics.twist_command(), TopicKind::Cyclic)?;
+    runtime::plant::run(Plant::open(task, options)?)
+}
 
-    let scene = task.scene();
-    let limits = &task.task.limits;
-    let mut world = World::new(scene);
-    let mut sensor = SensorModel::new(&scene.sensor.errors);
-    let mut gate = CommandGate::new(GateLimits {
-        stale_cycles: limits.stale_command_cycles as u64,
-        max_linear: limits.max_linear_speed,
-        max_angular: limits.max_angular_speed,
-    });
-    let dt_ns = (world.dt() * 1e9).round() as u64;
-    let mut trace = options
-        .trace
-        .as_ref()
-        .map(|_| Trace::with_capacity((task.task.timeout / world.dt()) as usize + 1000));
-    // On the machine-wide grid, so that a time-triggered controller knows the phase.
-    let mut ticker = Ticker::on_grid(Duration::from_nanos(dt_ns), Duration::ZERO);
-    let realtime = options.clock == ClockMode::Realtime;
-    let mut timing = options.timing.as_ref().filter(|_| realtime).map(|_| {
-        let cycles = options
-            .max_cycles
-            .unwrap_or((task.task.timeout / world.dt()) as u64 + 1000);
-        TimingLog::with_capacity(cycles as usize + 1)
-    });
-    let deadline_ns = options.command_deadline.as_nanos() as u64;
-    let mut newest: Option<TwistCommand> = None;
-    let mut last = Admitted {
-        twist: Twist::default(),
-        frame: Frame::World,
-        status: status::HOLDING,
-        command_seq: None,
-    };
-    let mut cycle: u64 = 0;
-    let mut reported_rejection = false;
-    let mut was_stale = false;
-    let mut last_stale_report: Option<Instant> = None;
-    tracing::info!(
-        instance = %options.instance,
-        clock = options.clock.name(),
-        objects = scene.objects.len(),
-        "plant running, cycle {} µs",
-        dt_ns / 1000
-    );
+/// The plant between cycles.
+struct Plant {
+    options: PlantOptions,
+    states: Outbox<RobotState>,
+    truth: Outbox<ObjectPoses>,
+    commands: Inbox<TwistCommand>,
+    world: World,
+    sensor: SensorModel,
+    gate: CommandGate,
+    reports: GateReports,
+    dt_ns: u64,
+    trace: Option<Trace>,
+    ticker: Ticker,
+    realtime: bool,
+    timing: Option<TimingLog>,
+    deadline_ns: u64,
+    newest: Option<TwistCommand>,
+    /// The gate's decision of the last cycle, what the next state reports.
+    last: Admitted,
+    cycle: u64,
+    /// Declared last, dropped last: the node outlives its ports.
+    _node: Node<Service>,
+}
 
-    let exit = loop {
-        let tick = realtime.then(|| ticker.tick());
-        let stamp_ns = cycle * dt_ns;
-        let mut sensed = world.sense();
+impl Plant {
+    /// Opens the ports and builds the world.
+    fn open(task: &ResolvedTask, options: &PlantOptions) -> Result<Self> {
+        let topics = Topics::new(&options.instance);
+        let node = runtime::ipc::node("plant", &options.instance)?;
+        let states = Outbox::<RobotState>::open(&node, &topics.robot_state(), TopicKind::Cyclic)?;
+        let truth = Outbox::<ObjectPoses>::open(&node, &topics.object_poses(), TopicKind::Cyclic)?;
+        let commands =
+            Inbox::<TwistCommand>::open(&node, &topics.twist_command(), TopicKind::Cyclic)?;
+
+        let scene = task.scene();
+        let limits = &task.task.limits;
+        let world = World::new(scene);
+        let sensor = SensorModel::new(&scene.sensor.errors);
+        let gate = CommandGate::new(GateLimits {
+            stale_cycles: limits.stale_command_cycles as u64,
+            max_linear: limits.max_linear_speed,
+            max_angular: limits.max_angular_speed,
+        });
+        let dt_ns = (world.dt() * 1e9).round() as u64;
+        let trace = options
+            .trace
+            .as_ref()
+            .map(|_| Trace::with_capacity((task.task.timeout / world.dt()) as usize + 1000));
+        // On the machine-wide grid, so that a time-triggered controller knows the phase.
+        let ticker = Ticker::on_grid(Duration::from_nanos(dt_ns), Duration::ZERO);
+        let realtime = options.clock == ClockMode::Realtime;
+        let timing = options.timing.as_ref().filter(|_| realtime).map(|_| {
+            let cycles = options
+                .max_cycles
+                .unwrap_or((task.task.timeout / world.dt()) as u64 + 1000);
+            TimingLog::with_capacity(cycles as usize + 1)
+        });
+        tracing::info!(
+            instance = %options.instance,
+            clock = options.clock.name(),
+            objects = scene.objects.len(),
+            "plant running, cycle {} µs",
+            dt_ns / 1000
+        );
+        Ok(Plant {
+            options: options.clone(),
+            states,
+            truth,
+            commands,
+            world,
+            sensor,
+            gate,
+            reports: GateReports::default(),
+            dt_ns,
+            trace,
+            ticker,
+            realtime,
+            timing,
+            deadline_ns: options.command_deadline.as_nanos() as u64,
+            newest: None,
+            last: idle(),
+            cycle: 0,
+            _node: node,
+        })
+    }
+
+    /// The world and the sensor model at plant time `stamp_ns`.
+    fn sense(&mut self, stamp_ns: u64) -> Sensed {
+        let mut sensed = self.world.sense();
         (sensed.force, sensed.torque) =
-            sensor.measure(sensed.force, sensed.torque, stamp_ns as f64 * 1e-9);
-        let mut state = robot_state(cycle, stamp_ns, &sensed, &gate, &last);
+            self.sensor
+                .measure(sensed.force, sensed.torque, stamp_ns as f64 * 1e-9);
+        sensed
+    }
+
+    /// Publishes this cycle's state, stamped right before it goes out.
+    fn publish_state(&mut self, sensed: &Sensed, stamp_ns: u64, tick: Option<Tick>) -> Result<()> {
+        let mut state = robot_state(
+            self.cycle,
+            stamp_ns,
+            &reading(sensed),
+            &self.last,
+            &self.gate,
+            status::SIMULATED,
+        );
         state.sent_ns = now_ns();
-        states.send(state)?;
-        if let (Some(log), Some(tick)) = (timing.as_mut(), tick) {
-            if let Some(record) = log.cycle(cycle) {
+        self.states.send(state)?;
+        if let (Some(log), Some(tick)) = (self.timing.as_mut(), tick) {
+            if let Some(record) = log.cycle(self.cycle) {
                 record.tick_ns = tick.deadline_ns;
                 record.woke_ns = tick.woke_ns;
                 record.state_sent_ns = state.sent_ns;
-                record.deadline_ns = tick.deadline_ns + deadline_ns;
+                record.deadline_ns = tick.deadline_ns + self.deadline_ns;
             }
         }
-        let mut poses = ObjectPoses {
-            seq: cycle,
-            stamp_ns,
-            ..Default::default()
+        Ok(())
+    }
+
+    /// Lockstep: waits for the answer to this cycle's state.
+    fn await_in_lockstep(&mut self) -> Result<()> {
+        // Once the controller has fallen silent, keep holding at the cycle rate rather than
+        // stalling a full answer timeout per cycle.
+        let timeout = if self.newest.is_none() {
+            self.options.startup_timeout
+        } else if self.last.status & status::COMMAND_STALE != 0 {
+            Duration::from_nanos(self.dt_ns)
+        } else {
+            self.options.answer_timeout
         };
-        for (slot, pose) in poses
-            .poses
-            .iter_mut()
-            .zip(world.object_poses())
-            .take(MAX_OBJECTS)
-        {
-            *slot = to_pose(&pose);
-            poses.count += 1;
+        await_answer(
+            &self.commands,
+            &self.states,
+            &mut self.newest,
+            self.cycle,
+            timeout,
+        )
+    }
+
+    /// Realtime: waits for the answer until the command deadline after `tick`.
+    fn await_in_realtime(&mut self, tick: Option<Tick>) -> Result<()> {
+        let deadline = tick.map_or(0, |t| t.deadline_ns) + self.deadline_ns;
+        let wait = &self.options.wait;
+        let plan = plan_for_answer(wait, now_ns(), deadline);
+        let cycle = self.cycle;
+        let timing = &mut self.timing;
+        let newest = &mut self.newest;
+        await_message(
+            &mut self.commands,
+            wait.strategy,
+            &plan,
+            |command: TwistCommand| {
+                if let Some(log) = timing.as_mut() {
+                    log.answer(
+                        command.answers_state,
+                        command.state_received_ns,
+                        command.sent_ns,
+                        now_ns(),
+                    );
+                }
+                *newest = Some(command);
+                command.answers_state >= cycle
+            },
+        )?;
+        if let Some(record) = timing.as_mut().and_then(|log| log.cycle(cycle)) {
+            if wait.strategy == WaitStrategy::Poll {
+                // A time-triggered read is the deadline: what it finds is on time.
+                record.deadline_ns = record.deadline_ns.max(now_ns());
+            }
         }
+        Ok(())
+    }
+
+    /// Passes the newest command through the gate and steps the world with it.
+    fn apply(&mut self, sensed: &Sensed) -> Result<()> {
+        self.last = self
+            .reports
+            .admit(&mut self.gate, self.newest.as_ref(), self.cycle);
+        let (linear, angular) = twist_in_world(&self.last, &sensed.tcp.rotation);
+        self.world.step(linear, angular);
+        if self.realtime && self.options.wait.strategy != WaitStrategy::Event {
+            // Wake-ups that busy-polling or a timed read left unconsumed; dropped after the
+            // step, off the path from state to command.
+            self.commands.drop_wake_ups()?;
+        }
+        if let Some(trace) = self.trace.as_mut() {
+            trace.record(
+                self.cycle,
+                sensed,
+                &self.last,
+                self.world.object_poses().next(),
+            );
+        }
+        Ok(())
+    }
+}
+
+impl PlantLoop for Plant {
+    type Exit = PlantExit;
+    type Summary = PlantSummary;
+
+    fn cycle(&mut self) -> Result<Option<PlantExit>> {
+        let tick = self.realtime.then(|| self.ticker.tick());
+        let stamp_ns = self.cycle * self.dt_ns;
+        let sensed = self.sense(stamp_ns);
+        self.publish_state(&sensed, stamp_ns, tick)?;
+        let poses = object_poses(self.cycle, stamp_ns, self.world.object_poses());
         let stop = signals::stop_requested();
-        let at_limit = options.max_cycles.is_some_and(|max| cycle >= max);
+        let at_limit = self.options.max_cycles.is_some_and(|max| self.cycle >= max);
         // A realtime plant publishes the ground truth after the answer (below), unless this
         // is its last cycle.
-        if !realtime || stop || at_limit {
-            truth.send(poses)?;
+        if !self.realtime || stop || at_limit {
+            self.truth.send(poses)?;
         }
         if stop {
-            break PlantExit::Signal;
+            return Ok(Some(PlantExit::Signal));
         }
         if at_limit {
-            break PlantExit::CycleLimit;
+            return Ok(Some(PlantExit::CycleLimit));
         }
-
-        match options.clock {
-            ClockMode::Lockstep => {
-                // Once the controller has fallen silent, keep holding at the cycle rate
-                // rather than stalling a full answer timeout per cycle.
-                let timeout = if newest.is_none() {
-                    options.startup_timeout
-                } else if last.status & status::COMMAND_STALE != 0 {
-                    Duration::from_nanos(dt_ns)
-                } else {
-                    options.answer_timeout
-                };
-                await_answer(&commands, &states, &mut newest, cycle, timeout)?;
-            }
+        match self.options.clock {
+            ClockMode::Lockstep => self.await_in_lockstep()?,
             ClockMode::Realtime => {
-                let deadline = tick.map_or(0, |t| t.deadline_ns) + deadline_ns;
-                let plan = plan_for_answer(&options.wait, now_ns(), deadline);
-                await_message(
-                    &mut commands,
-                    options.wait.strategy,
-                    &plan,
-                    |command: TwistCommand| {
-                        if let Some(log) = timing.as_mut() {
-                            log.answer(
-                                command.answers_state,
-                                command.state_received_ns,
-                                command.sent_ns,
-                                now_ns(),
-                            );
-                        }
-                        newest = Some(command);
-                        command.answers_state >= cycle
-                    },
-                )?;
-                if let Some(record) = timing.as_mut().and_then(|log| log.cycle(cycle)) {
-                    if options.wait.strategy == WaitStrategy::Poll {
-                        // A time-triggered read is the deadline: what it finds is on time.
-                        record.deadline_ns = record.deadline_ns.max(now_ns());
-                    }
-                }
+                self.await_in_realtime(tick)?;
                 // Ground truth is for the supervisor only: published once the answer is in,
                 // off the path from state to command.
-                truth.send(poses)?;
+                self.truth.send(poses)?;
             }
         }
         if signals::stop_requested() {
-            break PlantExit::Signal;
+            return Ok(Some(PlantExit::Signal));
         }
-
-        last = gate.admit(newest.as_ref(), cycle);
-        if last.status & status::COMMAND_REJECTED != 0 && !reported_rejection {
-            reported_rejection = true;
-            if let Some(why) = gate.first_rejection {
-                tracing::error!("rejected a twist command ({why}); holding still");
-            }
-        }
-        // Say when holding starts, at most once a second (a loaded machine may make the
-        // controller late now and then; every held cycle is counted in the state anyway).
-        let stale = last.status & status::COMMAND_STALE != 0;
-        if stale
-            && !was_stale
-            && last_stale_report.is_none_or(|t: Instant| t.elapsed() >= Duration::from_secs(1))
-        {
-            last_stale_report = Some(Instant::now());
-            tracing::warn!(
-                cycle,
-                missed = gate.missed,
-                "no fresh twist command; holding still"
-            );
-        }
-        was_stale = stale;
-        let (linear, angular) = world_twist(&last, &sensed.tcp.rotation);
-        world.step(linear, angular);
-        if realtime && options.wait.strategy != WaitStrategy::Event {
-            // Wake-ups that busy-polling or a timed read left unconsumed; dropped after the
-            // step, off the path from state to command.
-            commands.drop_wake_ups()?;
-        }
-        if let Some(trace) = trace.as_mut() {
-            trace.record(cycle, &sensed, &last, world.object_poses().next());
-        }
-        cycle += 1;
-    };
-
-    // Tell the others this is the last state, held still.
-    let sensed = world.sense();
-    last = Admitted {
-        status: status::HOLDING | status::SHUTTING_DOWN,
-        ..last
-    };
-    states.send(robot_state(cycle, cycle * dt_ns, &sensed, &gate, &last))?;
-    if let (Some(trace), Some(path)) = (trace, options.trace.as_ref()) {
-        trace.write(path)?;
+        self.apply(&sensed)?;
+        self.cycle += 1;
+        Ok(None)
     }
-    if let (Some(log), Some(path)) = (timing, options.timing.as_ref()) {
-        let late = log.records(cycle).iter().filter(|c| !c.on_time()).count();
-        tracing::info!(cycles = cycle, late, "writing the timing log");
-        log.write(path, cycle)?;
+
+    fn shutdown(self, exit: PlantExit) -> Result<PlantSummary> {
+        // Tell the others this is the last state, held still.
+        let sensed = self.world.sense();
+        let state = robot_state(
+            self.cycle,
+            self.cycle * self.dt_ns,
+            &reading(&sensed),
+            &self.last,
+            &self.gate,
+            status::SIMULATED,
+        );
+        self.states.send(last_held(state))?;
+        if let (Some(trace), Some(path)) = (self.trace, self.options.trace.as_ref()) {
+            trace.write(path)?;
+        }
+        let cycle = self.cycle;
+        if let (Some(log), Some(path)) = (self.timing, self.options.timing.as_ref()) {
+            let late = log.records(cycle).iter().filter(|c| !c.on_time()).count();
+            tracing::info!(cycles = cycle, late, "writing the timing log");
+            log.write(path, cycle)?;
+        }
+        let summary = PlantSummary {
+            exit,
+            cycles: cycle,
+            missed: self.gate.missed,
+            clamped: self.gate.clamped,
+            rejected: self.gate.rejected,
+        };
+        tracing::info!(?summary, "plant stopped");
+        Ok(summary)
     }
-    let summary = PlantSummary {
-        exit,
-        cycles: cycle,
-        missed: gate.missed,
-        clamped: gate.clamped,
-        rejected: gate.rejected,
-    };
-    tracing::info!(?summary, "plant stopped");
-    Ok(summary)
 }
 
 /// Lockstep: wait until the newest command answers `cycle`, or until `timeout` passes.

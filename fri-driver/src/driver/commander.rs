@@ -2,11 +2,10 @@
 //! commands, the admitted twist integrated into the commanded frame (Cartesian mode) or joint
 //! positions (joint mode) while it does.
 
-use std::time::{Duration, Instant};
-
 use nalgebra::Isometry3;
 use runtime::gate::{Admitted, CommandGate};
-use shared_types::{status, Frame, Twist, TwistCommand};
+use runtime::plant::{idle, GateReports};
+use shared_types::TwistCommand;
 
 use crate::codec::{Cmd, Msr};
 use crate::lwr::JointVector;
@@ -23,19 +22,6 @@ use super::report::Measured;
 /// Shortest and longest cycle the driver accepts from `desiredCmdSampleTime`, s (`friOpen`
 /// accepts 1 to 100 ms).
 const CYCLE_RANGE_S: std::ops::RangeInclusive<f64> = 0.0009..=0.101;
-
-/// Shortest interval between two reports of a stale controller.
-const STALE_REPORT_INTERVAL: Duration = Duration::from_secs(1);
-
-/// A hold that is not a command decision: the KRC is not executing commands.
-pub fn idle() -> Admitted {
-    Admitted {
-        twist: Twist::default(),
-        frame: Frame::World,
-        status: status::HOLDING,
-        command_seq: None,
-    }
-}
 
 /// The cycle time a measurement announces, if it is plausible.
 pub fn cycle_time(msr: &Msr) -> Option<f64> {
@@ -56,9 +42,7 @@ pub struct Commander {
     tcp_command: Option<Isometry3<f64>>,
     /// Joint mode: the commanded joint positions.
     joint_command: Option<JointVector>,
-    was_stale: bool,
-    last_stale_report: Option<Instant>,
-    reported_rejection: bool,
+    reports: GateReports,
     reported_joint_step: bool,
     reported_cycle_time: bool,
 }
@@ -81,9 +65,7 @@ impl Commander {
             limiter: TwistLimiter::new(),
             tcp_command: None,
             joint_command: None,
-            was_stale: false,
-            last_stale_report: None,
-            reported_rejection: false,
+            reports: GateReports::default(),
             reported_joint_step: false,
             reported_cycle_time: false,
         }
@@ -141,10 +123,12 @@ impl Commander {
             self.joint_command = None;
             return (cmd, idle());
         }
+        // The KRC not executing commands, or a stop pending: a hold that is no decision of
+        // the gate.
         let admitted = if handshake.holding() {
             idle()
         } else {
-            self.admit(newest, seq, gate)
+            self.reports.admit(gate, newest, seq)
         };
         let Some(dt) = cycle_time(msr) else {
             if !self.reported_cycle_time {
@@ -174,39 +158,6 @@ impl Commander {
             Mode::Joint => self.joint(&mut cmd, msr, measured, &twist, dt),
         }
         (cmd, admitted)
-    }
-
-    fn admit(
-        &mut self,
-        newest: Option<&TwistCommand>,
-        seq: u64,
-        gate: &mut CommandGate,
-    ) -> Admitted {
-        let admitted = gate.admit(newest, seq);
-        if admitted.status & status::COMMAND_REJECTED != 0 && !self.reported_rejection {
-            self.reported_rejection = true;
-            if let Some(why) = gate.first_rejection {
-                tracing::error!("rejected a twist command ({why}); holding still");
-            }
-        }
-        // Say when holding starts, at most once a second: on a loaded machine the controller
-        // is late now and then, and each lapse is counted in the state anyway.
-        let stale = admitted.status & status::COMMAND_STALE != 0;
-        if stale
-            && !self.was_stale
-            && self
-                .last_stale_report
-                .is_none_or(|t| t.elapsed() >= STALE_REPORT_INTERVAL)
-        {
-            self.last_stale_report = Some(Instant::now());
-            tracing::warn!(
-                seq,
-                missed = gate.missed,
-                "no fresh twist command; holding still"
-            );
-        }
-        self.was_stale = stale;
-        admitted
     }
 
     /// Repeats the last command (the cmd holds the mirror, which is right before the first).

@@ -29,8 +29,9 @@ use anyhow::Result;
 use iceoryx2::node::Node;
 use runtime::gate::{Admitted, CommandGate};
 use runtime::ipc::{Inbox, Outbox, Service, TopicKind};
+use runtime::plant::{idle, last_held, robot_state, PlantLoop};
 use runtime::{signals, ClockMode};
-use shared_types::{status, LinkDiagnostics, RobotState, Topics, TwistCommand};
+use shared_types::{LinkDiagnostics, RobotState, Topics, Twist, TwistCommand};
 
 use crate::protocol::{describe_fault_code, quality_name};
 
@@ -40,10 +41,10 @@ pub use config::{
 };
 pub use handshake::{LinkFault, Phase};
 
-use commander::{idle, Commander};
+use commander::Commander;
 use handshake::{Event, Handshake, HandshakeTimeouts};
 use link::{Link, Received};
-use report::{link_diagnostics, measure, robot_state, LinkCounts, WrenchReading};
+use report::{link_diagnostics, measure, LinkCounts, WrenchReading};
 
 /// After a failure, how long the driver keeps answering (start request lowered, setpoint
 /// mirrored) before it exits: long enough for the KRL program to see the acknowledgement and
@@ -96,16 +97,22 @@ impl Driver {
     /// Runs until `stop` returns true and the KRC is back in monitor mode (`Ok`), or until
     /// the link fails (`Err`, naming why).
     pub fn run(self, stop: &dyn Fn() -> bool) -> Result<DriverSummary> {
-        Loop::open(self)?.run(stop)
+        runtime::plant::run(Loop::open(self, stop)?)
     }
 }
 
 /// The driver's state between measurements.
-struct Loop {
+struct Loop<'a> {
     /// Kept for the ports' lifetime: the node is what other processes see as alive.
     _node: Node<Service>,
     options: DriverOptions,
     link: Link,
+    /// The bound FRI address.
+    addr: SocketAddr,
+    /// Whether a stop is requested.
+    stop: &'a dyn Fn() -> bool,
+    /// When the last measurement came.
+    last_msr: Option<Instant>,
     states: Outbox<RobotState>,
     diagnostics: Outbox<LinkDiagnostics>,
     commands: Inbox<TwistCommand>,
@@ -126,9 +133,10 @@ struct Loop {
     started: Instant,
 }
 
-impl Loop {
-    fn open(driver: Driver) -> Result<Self> {
+impl<'a> Loop<'a> {
+    fn open(driver: Driver, stop: &'a dyn Fn() -> bool) -> Result<Self> {
         let Driver { options, link } = driver;
+        let addr = link.local_addr()?;
         let topics = Topics::new(&options.instance);
         let node = runtime::ipc::node("fri-driver", &options.instance)?;
         let states = Outbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?;
@@ -140,6 +148,11 @@ impl Loop {
                 command: options.timeouts.command,
                 stop: options.timeouts.stop,
             },
+        );
+        tracing::info!(
+            instance = %options.instance,
+            "FRI driver listening on {addr}, {} mode",
+            options.mode.name()
         );
         Ok(Loop {
             gate: CommandGate::new(options.gate),
@@ -157,6 +170,9 @@ impl Loop {
             _node: node,
             options,
             link,
+            addr,
+            stop,
+            last_msr: None,
             states,
             diagnostics,
             commands,
@@ -173,51 +189,15 @@ impl Loop {
         })
     }
 
-    fn run(mut self, stop: &dyn Fn() -> bool) -> Result<DriverSummary> {
-        let addr = self.link.local_addr()?;
-        tracing::info!(
-            instance = %self.options.instance,
-            "FRI driver listening on {addr}, {} mode",
-            self.options.mode.name()
-        );
-        let mut last_msr: Option<Instant> = None;
-        let outcome = loop {
-            let stopping = stop();
-            let Some(received) = self.link.receive()? else {
-                if let Some(end) = self.on_silence(last_msr, stopping, addr) {
-                    break end;
-                }
-                continue;
-            };
-            last_msr = Some(received.at);
-            self.cycle(&received, stopping)?;
-            if let Some(end) = self.finished() {
-                break end;
-            }
-        };
-        self.publish_last_state();
-        self.summary.malformed = self.link.malformed();
-        self.summary.skipped = self.link.skipped();
-        self.summary.missed = self.gate.missed;
-        self.summary.clamped = self.gate.clamped;
-        self.summary.rejected = self.gate.rejected;
-        tracing::info!(summary = ?self.summary, "FRI driver stopped");
-        outcome.map(|()| self.summary)
-    }
-
     /// No measurement for a short while: stop, fail, or keep waiting.
-    fn on_silence(
-        &mut self,
-        last_msr: Option<Instant>,
-        stopping: bool,
-        addr: SocketAddr,
-    ) -> Option<Result<()>> {
+    fn on_silence(&mut self, stopping: bool) -> Option<Result<()>> {
+        let addr = self.addr;
         // A late subscriber gets the newest state on the refresh, even while the robot is quiet.
         if let Err(e) = self.states.refresh() {
             return Some(Err(e));
         }
         let timeouts = self.options.timeouts;
-        match last_msr {
+        match self.last_msr {
             None if stopping => Some(Ok(())),
             None if self.started.elapsed() > timeouts.first_measurement => {
                 Some(Err(anyhow::anyhow!(
@@ -254,7 +234,7 @@ impl Loop {
     }
 
     /// One measurement: handshake, command, answer, publish.
-    fn cycle(&mut self, received: &Received, stopping: bool) -> Result<()> {
+    fn answer(&mut self, received: &Received, stopping: bool) -> Result<()> {
         let msr = &received.msr;
         self.cycle_s = commander::cycle_time(msr).or(self.cycle_s);
         // Plant time starts with the first measurement, as the simulated plant's at cycle 0.
@@ -274,13 +254,16 @@ impl Loop {
         let measured = measure(msr, &self.options.mounting, &self.reading);
         // The state reports what moved the robot into this measurement: last cycle's decision.
         let base_rotation = self.options.mounting.base_in_world.rotation;
+        let twist_in_world = self.commander.twist().rotated(&base_rotation);
+        // Not stamped: publish stamps serve the simulated stack's latency bench; the FRI
+        // link reports its own latency in the link diagnostics.
         let state = robot_state(
             seq,
             stamp_ns,
-            &measured,
-            &self.commander.twist().rotated(&base_rotation),
+            &measured.reading(&twist_in_world),
             &self.last,
             &self.gate,
+            0,
         );
         let (cmd, admitted) = self.commander.next(
             msr,
@@ -371,14 +354,46 @@ impl Loop {
 
     /// Tells the others that this was the last state, held still.
     fn publish_last_state(&mut self) {
-        if let Some(mut state) = self.last_state {
-            state.seq += 1;
-            state.status = status::HOLDING | status::SHUTTING_DOWN;
-            state.tcp_twist = Default::default();
-            if let Err(e) = self.states.send(state) {
+        if let Some(state) = self.last_state {
+            // A new cycle's state; its twist is the commanded one, and nothing is commanded
+            // any more.
+            let last = RobotState {
+                seq: state.seq + 1,
+                tcp_twist: Twist::default(),
+                ..last_held(state)
+            };
+            if let Err(e) = self.states.send(last) {
                 tracing::warn!("cannot publish the last state: {e:#}");
             }
         }
+    }
+}
+
+impl PlantLoop for Loop<'_> {
+    /// How the handshake ended.
+    type Exit = Result<()>;
+    type Summary = DriverSummary;
+
+    /// Waits for the next measurement and answers it, or handles the silence.
+    fn cycle(&mut self) -> Result<Option<Result<()>>> {
+        let stopping = (self.stop)();
+        let Some(received) = self.link.receive()? else {
+            return Ok(self.on_silence(stopping));
+        };
+        self.last_msr = Some(received.at);
+        self.answer(&received, stopping)?;
+        Ok(self.finished())
+    }
+
+    fn shutdown(mut self, outcome: Result<()>) -> Result<DriverSummary> {
+        self.publish_last_state();
+        self.summary.malformed = self.link.malformed();
+        self.summary.skipped = self.link.skipped();
+        self.summary.missed = self.gate.missed;
+        self.summary.clamped = self.gate.clamped;
+        self.summary.rejected = self.gate.rejected;
+        tracing::info!(summary = ?self.summary, "FRI driver stopped");
+        outcome.map(|()| self.summary)
     }
 }
 

@@ -3,7 +3,7 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use runtime::gate::Admitted;
-use shared_types::Frame;
+use runtime::plant::twist_in_world;
 
 use crate::lwr::{
     dls_with_jacobian, Jacobian, JointVector, KinematicsError, Twist, JOINT_LIMITS_RAD,
@@ -44,16 +44,8 @@ pub fn admitted_in_base(
     tcp_in_world: &UnitQuaternion<f64>,
     base_in_world: &UnitQuaternion<f64>,
 ) -> TcpTwist {
-    let linear = Vector3::from(admitted.twist.linear);
-    let angular = Vector3::from(admitted.twist.angular);
-    let world = match admitted.frame {
-        Frame::World => TcpTwist { linear, angular },
-        Frame::Tool => TcpTwist {
-            linear: tcp_in_world * linear,
-            angular: tcp_in_world * angular,
-        },
-    };
-    world.rotated(&base_in_world.inverse())
+    let (linear, angular) = twist_in_world(admitted, tcp_in_world);
+    TcpTwist { linear, angular }.rotated(&base_in_world.inverse())
 }
 
 fn approach(current: &Vector3<f64>, target: &Vector3<f64>, max_change: f64) -> Vector3<f64> {
@@ -197,6 +189,7 @@ mod tests {
     use crate::lwr::{forward_kinematics, jacobian};
     use runtime::gate::Admitted;
     use shared_types::status;
+    use shared_types::Frame;
 
     fn admitted(linear: [f64; 3], angular: [f64; 3], frame: Frame) -> Admitted {
         Admitted {

@@ -1,9 +1,10 @@
 //! What the driver publishes: the measurement turned into the stack's robot state (TCP in the
-//! world, wrench in the tool frame about the TCP), and the link diagnostics.
+//! world, wrench in the tool frame about the TCP; the state itself is built as every plant
+//! builds it, [`runtime::plant::robot_state`]), and the link diagnostics.
 
 use nalgebra::{Isometry3, Vector3};
-use runtime::gate::{Admitted, CommandGate};
-use shared_types::{Frame, LinkDiagnostics, Pose, RobotState, Twist, Wrench};
+use runtime::plant::Reading;
+use shared_types::LinkDiagnostics;
 
 use crate::codec::Msr;
 use crate::mounting::Mounting;
@@ -63,48 +64,18 @@ pub fn measure(msr: &Msr, mounting: &Mounting, reading: &WrenchReading) -> Measu
     }
 }
 
-/// A pose message.
-pub fn pose(iso: &Isometry3<f64>) -> Pose {
-    let q = iso.rotation.quaternion();
-    Pose {
-        position: iso.translation.vector.into(),
-        orientation: [q.i, q.j, q.k, q.w],
-    }
-}
-
-/// The robot state of one cycle. `last` is the command decision applied during the previous
-/// cycle, `twist_in_world` the TCP velocity the driver commanded for it (the measured pose
-/// comes from the KRC, its velocity estimate is what was commanded, as in the simulated
-/// plant).
-pub fn robot_state(
-    seq: u64,
-    stamp_ns: u64,
-    measured: &Measured,
-    twist_in_world: &TcpTwist,
-    last: &Admitted,
-    gate: &CommandGate,
-) -> RobotState {
-    RobotState {
-        seq,
-        stamp_ns,
-        tcp_pose: pose(&measured.tcp_in_world),
-        tcp_twist: Twist {
-            linear: twist_in_world.linear.into(),
-            angular: twist_in_world.angular.into(),
-        },
-        wrench: Wrench {
-            force: measured.force.into(),
-            torque: measured.torque.into(),
-        },
-        wrench_frame: Frame::Tool as u32,
-        status: last.status,
-        applied_command_seq: last.command_seq.unwrap_or(u64::MAX),
-        commands_missed: gate.missed,
-        commands_clamped: gate.clamped,
-        commands_rejected: gate.rejected,
-        // Publish stamps serve the simulated stack's latency bench; the FRI link reports its
-        // own latency in the link diagnostics.
-        sent_ns: 0,
+impl Measured {
+    /// The measurement as the robot state reports it. The KRC estimates no velocity:
+    /// `twist_in_world` is what the driver commanded for the cycle that led to this
+    /// measurement, as the simulated plant reports the velocity it applied.
+    pub fn reading(&self, twist_in_world: &TcpTwist) -> Reading {
+        Reading {
+            tcp: self.tcp_in_world,
+            linear: twist_in_world.linear,
+            angular: twist_in_world.angular,
+            force: self.force,
+            torque: self.torque,
+        }
     }
 }
 

@@ -1,5 +1,6 @@
 //! What every process of the stack shares: typed iceoryx2 topics with their wake-up events,
-//! the cyclic timer, real-time setup, signal handling and logging.
+//! the cyclic timer, the shape of a plant's loop, real-time setup, signal handling and
+//! logging.
 //!
 //! Nothing here knows about pushing; it is the plumbing the plant, the controller and the
 //! supervisor are built on.
@@ -8,6 +9,7 @@ pub mod clock;
 pub mod gate;
 pub mod ipc;
 pub mod logging;
+pub mod plant;
 pub mod rt;
 pub mod service;
 pub mod signals;

@@ -5,7 +5,7 @@
 use anyhow::{bail, Context, Result};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use shared_types::schema::Scene;
-use shared_types::{ObjectPoses, MAX_OBJECTS};
+use shared_types::ObjectPoses;
 use sim_plant::world::World;
 
 use fri_driver::lwr::{forward_kinematics, inverse_kinematics, JointVector};
@@ -127,21 +127,7 @@ impl WorldCoupling {
 
     /// The ground truth of the objects, stamped with the emulator's cycle.
     pub fn object_poses(&self, seq: u64, stamp_ns: u64) -> ObjectPoses {
-        let mut poses = ObjectPoses {
-            seq,
-            stamp_ns,
-            ..Default::default()
-        };
-        for (slot, pose) in poses
-            .poses
-            .iter_mut()
-            .zip(self.world.object_poses())
-            .take(MAX_OBJECTS)
-        {
-            *slot = fri_driver::driver::report::pose(&pose);
-            poses.count += 1;
-        }
-        poses
+        runtime::plant::object_poses(seq, stamp_ns, self.world.object_poses())
     }
 }
 
