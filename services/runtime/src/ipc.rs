@@ -7,21 +7,29 @@
 //!
 //! Every service of a topic is opened with the same settings, defined once here per
 //! [`TopicKind`], so that whichever process comes first creates it compatibly for the others.
+//!
+//! Every error keeps iceoryx2's own as its cause (printed with `{:#}`, and found with
+//! `downcast_ref`), under a message that names the topic and what failed on it; opening a
+//! service also says what the error kind means for the stack, when it tells.
 
 use std::fmt::Debug;
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::{Context, Result};
 use iceoryx2::node::{Node, NodeBuilder, NodeState, NodeView};
-use iceoryx2::port::listener::{Listener, ListenerWaitError};
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::listener::{Listener, ListenerCreateError, ListenerWaitError};
+use iceoryx2::port::notifier::{Notifier, NotifierCreateError};
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{
     ipc, CallbackProgression, Config, FileDescriptorBased, NodeName, ServiceName,
     SignalHandlingMode, ZeroCopySend,
+};
+use iceoryx2::service::builder::event::{EventCreateError, EventOpenError, EventOpenOrCreateError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeCreateError, PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
 
 /// The service type every process uses: inter-process, single-threaded ports.
@@ -38,13 +46,13 @@ pub fn config() -> &'static Config {
 /// installs no handlers of its own.
 pub fn node(role: &str, instance: &str) -> Result<Node<Service>> {
     let name = format!("{role}@{instance}");
-    let name = NodeName::new(&name).map_err(|e| anyhow!("invalid node name `{name}`: {e:?}"))?;
+    let name = NodeName::new(&name).with_context(|| format!("invalid node name `{name}`"))?;
     NodeBuilder::new()
         .name(&name)
         .config(config())
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Service>()
-        .map_err(|e| anyhow!("cannot create iceoryx2 node `{name}`: {e:?}"))
+        .with_context(|| format!("cannot create iceoryx2 node `{name}`"))
 }
 
 /// How a topic is buffered.
@@ -85,7 +93,111 @@ const MAX_SUBSCRIBERS: usize = 8;
 const MAX_NODES: usize = 32;
 
 fn service_name(name: &str) -> Result<ServiceName> {
-    ServiceName::new(name).map_err(|e| anyhow!("invalid service name `{name}`: {e:?}"))
+    ServiceName::new(name).with_context(|| format!("invalid service name `{name}`"))
+}
+
+/// What an open failure means for the stack, for the kinds that tell.
+mod hint {
+    pub const TYPES: &str =
+        "it carries another message type: a process built from another revision of the \
+         message types is using it";
+    pub const VERSION: &str =
+        "it was made by another version of iceoryx2: a process built from another revision \
+         of this stack is using it";
+    pub const SETTINGS: &str =
+        "it was made with other settings: a process built from another revision of this \
+         stack is using it";
+    pub const PATTERN: &str = "the name belongs to a service of another kind";
+    pub const CROWDED: &str =
+        "as many processes have it open as it admits: are processes of an earlier run of \
+         this instance still alive?";
+    pub const PERMISSIONS: &str = "it belongs to another user";
+    pub const DAMAGED: &str =
+        "its shared memory is damaged or half made, as a process that crashed leaves it";
+    pub const CLOSING: &str = "it is being removed: try again in a moment";
+}
+
+/// `e`, kept as the cause, under what failed and (when the error kind tells) why.
+fn failure<E>(e: E, what: String, why: Option<&str>) -> anyhow::Error
+where
+    E: std::error::Error + Send + Sync + 'static,
+{
+    let message = match why {
+        Some(why) => format!("{what} ({why})"),
+        None => what,
+    };
+    anyhow::Error::new(e).context(message)
+}
+
+fn pubsub_open_hint(e: &PublishSubscribeOpenOrCreateError) -> Option<&'static str> {
+    use PublishSubscribeOpenError as Open;
+    match e {
+        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(open) => match open {
+            Open::IncompatibleTypes => Some(hint::TYPES),
+            Open::VersionMismatch => Some(hint::VERSION),
+            Open::IncompatibleMessagingPattern => Some(hint::PATTERN),
+            Open::IncompatibleAttributes
+            | Open::DoesNotSupportRequestedMinBufferSize
+            | Open::DoesNotSupportRequestedMinHistorySize
+            | Open::DoesNotSupportRequestedMinSubscriberBorrowedSamples
+            | Open::DoesNotSupportRequestedAmountOfPublishers
+            | Open::DoesNotSupportRequestedAmountOfSubscribers
+            | Open::DoesNotSupportRequestedAmountOfNodes
+            | Open::IncompatibleOverflowBehavior => Some(hint::SETTINGS),
+            Open::ExceedsMaxNumberOfNodes => Some(hint::CROWDED),
+            Open::InsufficientPermissions => Some(hint::PERMISSIONS),
+            Open::ServiceInCorruptedState | Open::HangsInCreation => Some(hint::DAMAGED),
+            Open::IsMarkedForDestruction => Some(hint::CLOSING),
+            _ => None,
+        },
+        PublishSubscribeOpenOrCreateError::PublishSubscribeCreateError(create) => match create {
+            PublishSubscribeCreateError::InsufficientPermissions => Some(hint::PERMISSIONS),
+            PublishSubscribeCreateError::ServiceInCorruptedState
+            | PublishSubscribeCreateError::HangsInCreation => Some(hint::DAMAGED),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+fn event_open_hint(e: &EventOpenOrCreateError) -> Option<&'static str> {
+    use EventOpenError as Open;
+    match e {
+        EventOpenOrCreateError::EventOpenError(open) => match open {
+            Open::VersionMismatch => Some(hint::VERSION),
+            Open::IncompatibleMessagingPattern => Some(hint::PATTERN),
+            Open::IncompatibleAttributes
+            | Open::IncompatibleDeadline
+            | Open::IncompatibleNotifierCreatedEvent
+            | Open::IncompatibleNotifierDroppedEvent
+            | Open::IncompatibleNotifierDeadEvent
+            | Open::DoesNotSupportRequestedAmountOfNotifiers
+            | Open::DoesNotSupportRequestedAmountOfListeners
+            | Open::DoesNotSupportRequestedMaxEventId
+            | Open::DoesNotSupportRequestedAmountOfNodes => Some(hint::SETTINGS),
+            Open::ExceedsMaxNumberOfNodes => Some(hint::CROWDED),
+            Open::InsufficientPermissions => Some(hint::PERMISSIONS),
+            Open::ServiceInCorruptedState | Open::HangsInCreation => Some(hint::DAMAGED),
+            Open::IsMarkedForDestruction => Some(hint::CLOSING),
+            _ => None,
+        },
+        EventOpenOrCreateError::EventCreateError(create) => match create {
+            EventCreateError::InsufficientPermissions => Some(hint::PERMISSIONS),
+            EventCreateError::ServiceInCorruptedState => Some(hint::DAMAGED),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+/// Why a port could not be made, for the kinds that tell.
+fn port_hint(full: bool, limit: usize, ports: &'static str) -> Option<String> {
+    full.then(|| {
+        format!(
+            "it has the {limit} {ports} it admits: are processes of an earlier run of this \
+             instance still alive?"
+        )
+    })
 }
 
 fn open_event(
@@ -99,7 +211,14 @@ fn open_event(
         .max_listeners(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .open_or_create()
-        .map_err(|e| anyhow!("cannot open event service `{name}`: {e:?}"))
+        .map_err(|e| {
+            let why = event_open_hint(&e);
+            failure(
+                e,
+                format!("cannot open the event service `{name}` of topic `{topic}`"),
+                why,
+            )
+        })
 }
 
 fn open_pubsub<T: Debug + ZeroCopySend + 'static>(
@@ -117,10 +236,14 @@ fn open_pubsub<T: Debug + ZeroCopySend + 'static>(
         .max_nodes(MAX_NODES)
         .open_or_create()
         .map_err(|e| {
-            anyhow!(
-                "cannot open topic `{topic}` for {}: {e:?} (a process built from another \
-                 revision of the message types or of iceoryx2 is using it)",
-                std::any::type_name::<T>()
+            let why = pubsub_open_hint(&e);
+            failure(
+                e,
+                format!(
+                    "cannot open topic `{topic}` for {}",
+                    std::any::type_name::<T>()
+                ),
+                why,
             )
         })
 }
@@ -138,11 +261,33 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
         let publisher = open_pubsub::<T>(node, topic, kind)?
             .publisher_builder()
             .create()
-            .map_err(|e| anyhow!("cannot create publisher on `{topic}`: {e:?}"))?;
+            .map_err(|e| {
+                let why = port_hint(
+                    matches!(e, PublisherCreateError::ExceedsMaxSupportedPublishers),
+                    MAX_PUBLISHERS,
+                    "publishers",
+                );
+                failure(
+                    e,
+                    format!("cannot create a publisher on topic `{topic}`"),
+                    why.as_deref(),
+                )
+            })?;
         let notifier = open_event(node, topic)?
             .notifier_builder()
             .create()
-            .map_err(|e| anyhow!("cannot create notifier on `{topic}`: {e:?}"))?;
+            .map_err(|e| {
+                let why = port_hint(
+                    matches!(e, NotifierCreateError::ExceedsMaxSupportedNotifiers),
+                    MAX_PUBLISHERS,
+                    "notifiers",
+                );
+                failure(
+                    e,
+                    format!("cannot create a notifier on topic `{topic}`"),
+                    why.as_deref(),
+                )
+            })?;
         Ok(Self {
             publisher,
             notifier,
@@ -156,7 +301,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
     pub fn refresh(&self) -> Result<()> {
         self.publisher
             .update_connections()
-            .map_err(|e| anyhow!("cannot update connections on `{}`: {e}", self.topic))
+            .with_context(|| format!("cannot update the connections on topic `{}`", self.topic))
     }
 
     /// Publish one message and wake the receivers.
@@ -164,14 +309,14 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
         let sample = self
             .publisher
             .loan_uninit()
-            .map_err(|e| anyhow!("cannot loan a sample on `{}`: {e:?}", self.topic))?;
+            .with_context(|| format!("cannot loan a sample on topic `{}`", self.topic))?;
         sample
             .write_payload(message)
             .send()
-            .map_err(|e| anyhow!("cannot send on `{}`: {e:?}", self.topic))?;
+            .with_context(|| format!("cannot send on topic `{}`", self.topic))?;
         self.notifier
             .notify()
-            .map_err(|e| anyhow!("cannot notify on `{}`: {e:?}", self.topic))?;
+            .with_context(|| format!("cannot notify the receivers of topic `{}`", self.topic))?;
         Ok(())
     }
 }
@@ -201,11 +346,33 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
             .subscriber_builder()
             .buffer_size(buffer.clamp(1, MAX_BUFFER))
             .create()
-            .map_err(|e| anyhow!("cannot create subscriber on `{topic}`: {e:?}"))?;
+            .map_err(|e| {
+                let why = port_hint(
+                    matches!(e, SubscriberCreateError::ExceedsMaxSupportedSubscribers),
+                    MAX_SUBSCRIBERS,
+                    "subscribers",
+                );
+                failure(
+                    e,
+                    format!("cannot create a subscriber on topic `{topic}`"),
+                    why.as_deref(),
+                )
+            })?;
         let listener = open_event(node, topic)?
             .listener_builder()
             .create()
-            .map_err(|e| anyhow!("cannot create listener on `{topic}`: {e:?}"))?;
+            .map_err(|e| {
+                let why = port_hint(
+                    matches!(e, ListenerCreateError::ExceedsMaxSupportedListeners),
+                    MAX_SUBSCRIBERS,
+                    "listeners",
+                );
+                failure(
+                    e,
+                    format!("cannot create a listener on topic `{topic}`"),
+                    why.as_deref(),
+                )
+            })?;
         Ok(Self {
             subscriber,
             listener,
@@ -218,7 +385,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
         let sample = self
             .subscriber
             .receive()
-            .map_err(|e| anyhow!("cannot receive on `{}`: {e:?}", self.topic))?;
+            .with_context(|| format!("cannot receive on topic `{}`", self.topic))?;
         Ok(sample.map(|s| *s.payload()))
     }
 
@@ -245,7 +412,11 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
         match self.listener.timed_wait(|_| woken = true, timeout) {
             Ok(_) => Ok(woken),
             Err(ListenerWaitError::InterruptSignal) => Ok(false),
-            Err(e) => Err(anyhow!("cannot wait on `{}`: {e:?}", self.topic)),
+            Err(e) => Err(failure(
+                e,
+                format!("cannot wait on topic `{}`", self.topic),
+                None,
+            )),
         }
     }
 
@@ -267,7 +438,11 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
         match self.listener.try_wait(|_| woken = true) {
             Ok(_) => Ok(woken),
             Err(ListenerWaitError::InterruptSignal) => Ok(false),
-            Err(e) => Err(anyhow!("cannot wait on `{}`: {e:?}", self.topic)),
+            Err(e) => Err(failure(
+                e,
+                format!("cannot wait on topic `{}`", self.topic),
+                None,
+            )),
         }
     }
 
@@ -276,7 +451,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
         self.listener
             .try_wait(|_| {})
             .map(|_| ())
-            .map_err(|e| anyhow!("cannot clear notifications on `{}`: {e:?}", self.topic))
+            .with_context(|| format!("cannot clear the notifications of topic `{}`", self.topic))
     }
 }
 
@@ -326,7 +501,7 @@ pub fn liveness(role: &str, instance: &str) -> Result<Liveness> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| anyhow!("cannot list iceoryx2 nodes: {e:?}"))?;
+    .context("cannot list iceoryx2 nodes")?;
     Ok(found)
 }
 
@@ -340,12 +515,138 @@ pub fn clean_up_dead_nodes() -> Result<usize> {
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| anyhow!("cannot list iceoryx2 nodes: {e:?}"))?;
+    .context("cannot list iceoryx2 nodes")?;
     let count = dead.len();
     for view in dead {
         view.try_remove_stale_resources()
-            .map_err(|e| anyhow!("cannot remove stale resources of a dead node: {e:?}"))
+            .context("cannot remove stale resources of a dead node")
             .context("cleaning up after a dead process")?;
     }
     Ok(count)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared_types::TwistCommand;
+
+    /// Same size as nothing the stack sends, and another type name: what a process built from
+    /// another revision of the message types opens a topic with.
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
+    #[type_name("pushstack.TwistCommand.v0")]
+    struct OldCommand {
+        seq: u64,
+    }
+
+    fn instance(tag: &str) -> String {
+        format!("ipc-errors-{tag}-{}", std::process::id())
+    }
+
+    #[test]
+    fn a_topic_of_another_type_names_the_topic_and_the_incompatible_type() {
+        let inst = instance("types");
+        let node = node("a", &inst).unwrap();
+        let topic = format!("pushstack/{inst}/twist_command");
+        let _old = Outbox::<OldCommand>::open(&node, &topic, TopicKind::Cyclic).unwrap();
+        let Err(e) = Inbox::<TwistCommand>::open(&node, &topic, TopicKind::Cyclic) else {
+            panic!("a topic of another type opened");
+        };
+        let text = format!("{e:#}");
+        assert!(
+            text.starts_with(&format!("cannot open topic `{topic}` for ")),
+            "{text}"
+        );
+        assert!(text.contains("TwistCommand"), "{text}");
+        assert!(
+            text.contains("another revision of the message types"),
+            "{text}"
+        );
+        assert!(text.contains("IncompatibleTypes"), "{text}");
+        assert!(!text.contains("version of iceoryx2"), "{text}");
+        // The kind survives typed, for a caller that wants to tell it apart.
+        assert!(matches!(
+            e.downcast_ref::<PublishSubscribeOpenOrCreateError>(),
+            Some(
+                PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                    PublishSubscribeOpenError::IncompatibleTypes
+                )
+            )
+        ));
+    }
+
+    #[test]
+    fn a_full_topic_names_the_port_and_the_limit_without_blaming_a_revision() {
+        let inst = instance("full");
+        let node = node("a", &inst).unwrap();
+        let topic = format!("pushstack/{inst}/twist_command");
+        let _senders: Vec<_> = (0..MAX_PUBLISHERS)
+            .map(|_| Outbox::<TwistCommand>::open(&node, &topic, TopicKind::Cyclic).unwrap())
+            .collect();
+        let Err(e) = Outbox::<TwistCommand>::open(&node, &topic, TopicKind::Cyclic) else {
+            panic!("more publishers than the topic admits");
+        };
+        let text = format!("{e:#}");
+        assert!(
+            text.starts_with(&format!("cannot create a publisher on topic `{topic}`")),
+            "{text}"
+        );
+        assert!(
+            text.contains(&format!("the {MAX_PUBLISHERS} publishers")),
+            "{text}"
+        );
+        assert!(text.contains("ExceedsMaxSupportedPublishers"), "{text}");
+        assert!(!text.contains("revision"), "{text}");
+        assert!(e.downcast_ref::<PublisherCreateError>().is_some());
+    }
+
+    #[test]
+    fn a_bad_name_is_named_with_its_kind() {
+        let long = "x".repeat(NodeName::max_len() + 1);
+        let e = node("a", &long).unwrap_err();
+        let text = format!("{e:#}");
+        assert!(
+            text.starts_with(&format!("invalid node name `a@{long}`")),
+            "{text}"
+        );
+        assert!(text.contains("ExceedsMaximumLength"), "{text}");
+    }
+
+    #[test]
+    fn every_open_failure_kind_that_blames_a_revision_says_which() {
+        use PublishSubscribeOpenError as Open;
+        let open = PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError;
+        assert_eq!(
+            pubsub_open_hint(&open(Open::VersionMismatch)),
+            Some(hint::VERSION)
+        );
+        assert_eq!(
+            pubsub_open_hint(&open(Open::IncompatibleTypes)),
+            Some(hint::TYPES)
+        );
+        assert_eq!(
+            pubsub_open_hint(&open(Open::DoesNotSupportRequestedMinBufferSize)),
+            Some(hint::SETTINGS)
+        );
+        // Kinds that say nothing about revisions blame none.
+        for kind in [Open::DoesNotExist, Open::InternalFailure, Open::Interrupt] {
+            assert_eq!(pubsub_open_hint(&open(kind)), None, "{kind:?}");
+        }
+        assert_eq!(
+            pubsub_open_hint(&PublishSubscribeOpenOrCreateError::SystemInFlux),
+            None
+        );
+        assert_eq!(
+            event_open_hint(&EventOpenOrCreateError::EventOpenError(
+                EventOpenError::VersionMismatch
+            )),
+            Some(hint::VERSION)
+        );
+        assert_eq!(
+            event_open_hint(&EventOpenOrCreateError::EventCreateError(
+                EventCreateError::AlreadyExists
+            )),
+            None
+        );
+    }
 }
