@@ -5,11 +5,11 @@
 use anyhow::{bail, Context, Result};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use shared_types::schema::Scene;
-use shared_types::{ObjectPoses, MAX_OBJECTS};
+use shared_types::ObjectPoses;
 use sim_plant::world::World;
 
-use crate::lwr::{forward_kinematics, inverse_kinematics, JointVector};
-use crate::mounting::{shift_wrench, Mounting};
+use fri_driver::lwr::{forward_kinematics, inverse_kinematics, JointVector};
+use fri_driver::mounting::{shift_wrench, Mounting};
 
 /// Iterations and tolerance of the start-pose solution: far more than needed, solved once.
 const IK_ITERATIONS: usize = 500;
@@ -127,28 +127,14 @@ impl WorldCoupling {
 
     /// The ground truth of the objects, stamped with the emulator's cycle.
     pub fn object_poses(&self, seq: u64, stamp_ns: u64) -> ObjectPoses {
-        let mut poses = ObjectPoses {
-            seq,
-            stamp_ns,
-            ..Default::default()
-        };
-        for (slot, pose) in poses
-            .poses
-            .iter_mut()
-            .zip(self.world.object_poses())
-            .take(MAX_OBJECTS)
-        {
-            *slot = crate::driver::report::pose(&pose);
-            poses.count += 1;
-        }
-        poses
+        runtime::plant::object_poses(seq, stamp_ns, self.world.object_poses())
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::krc::KrcConfig;
+    use crate::KrcConfig;
     use shared_types::schema::default_task;
 
     fn seed() -> JointVector {
@@ -164,7 +150,7 @@ mod tests {
         let want = start_tcp(task.scene());
         assert!((tcp.translation.vector - want.translation.vector).norm() < 1e-9);
         assert!(tcp.rotation.angle_to(&want.rotation) < 1e-9);
-        assert!(crate::lwr::within_joint_limits(&q));
+        assert!(fri_driver::lwr::within_joint_limits(&q));
     }
 
     #[test]
