@@ -1,6 +1,11 @@
 //! The contract between the processes of the push-manipulation stack: the zero-copy messages
-//! and topic names, and the task and scene file schema. No process logic lives here.
+//! and topic names, their one description (from which every other form of a message is
+//! derived), and the task and scene file schema. No process logic lives here.
 
+// The derive names this crate by its path, inside it as everywhere else.
+extern crate self as shared_types;
+
+pub mod describe;
 pub mod messages;
 pub mod schema;
 

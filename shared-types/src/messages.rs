@@ -9,20 +9,28 @@
 //! Units are SI (m, s, rad, N, N·m). Frames are right-handed with z up in the world.
 //! Enumerations travel as `u32` codes; the typed views (`Frame`, `ActionKind`, ...) convert
 //! with `TryFrom` and reject unknown codes.
+//!
+//! Each struct is also the one description of its message (`#[derive(Described)]`, see
+//! [`crate::describe`]): the `#[describe(...)]` attributes say what each field means, and every
+//! other form of the message (JSON, JSON Schema, CSV, trace columns) is derived from them.
 
 use iceoryx2::prelude::ZeroCopySend;
+
+use crate::describe::{self, Code, Described, QUATERNION, VECTOR3};
 
 /// Bumped whenever any message layout changes; part of every type name.
 pub const LAYOUT_VERSION: u32 = 2;
 
 /// Position and orientation of a frame.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Described)]
 #[type_name("pushstack.Pose.v2")]
 pub struct Pose {
     /// Origin in the parent frame, m.
+    #[describe(about = "Origin in the world frame", unit = "m", axes = VECTOR3)]
     pub position: [f64; 3],
     /// Orientation as a unit quaternion `[x, y, z, w]`.
+    #[describe(about = "Orientation as a unit quaternion", axes = QUATERNION)]
     pub orientation: [f64; 4],
 }
 
@@ -37,23 +45,27 @@ impl Default for Pose {
 
 /// Linear and angular velocity.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
 #[type_name("pushstack.Twist.v2")]
 pub struct Twist {
     /// m/s.
+    #[describe(about = "Linear velocity", unit = "m/s", axes = VECTOR3, short = "v")]
     pub linear: [f64; 3],
     /// rad/s.
+    #[describe(about = "Angular velocity", unit = "rad/s", axes = VECTOR3, short = "w")]
     pub angular: [f64; 3],
 }
 
 /// Force then torque: the wrench the environment applies to the end-effector.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
 #[type_name("pushstack.Wrench.v2")]
 pub struct Wrench {
     /// N.
+    #[describe(about = "Force", unit = "N", axes = VECTOR3, short = "f")]
     pub force: [f64; 3],
     /// N·m, about the frame's origin.
+    #[describe(about = "Torque about the frame origin", unit = "N·m", axes = VECTOR3, short = "t")]
     pub torque: [f64; 3],
 }
 
@@ -85,6 +97,23 @@ pub enum Frame {
     Tool = 1,
 }
 
+impl Frame {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Frame::World => "world",
+            Frame::Tool => "tool",
+        }
+    }
+
+    /// A frame code's readable names, for the forms of a message.
+    pub const CODE: Code = Code {
+        name_about: "world, tool or unknown",
+        name: |code| Frame::try_from(code).ok().map(Frame::name),
+        in_tables: false,
+    };
+}
+
 impl TryFrom<u32> for Frame {
     type Error = UnknownCode;
     fn try_from(code: u32) -> Result<Self, Self::Error> {
@@ -111,6 +140,8 @@ pub struct UnknownCode {
 
 /// Status bits of [`RobotState::status`].
 pub mod status {
+    use crate::describe::{Flag, FlagGroup, Flags};
+
     /// The plant applied a hold (zero twist) this cycle instead of a command.
     pub const HOLDING: u32 = 1 << 0;
     /// The newest command was older than the allowed number of cycles (or missing).
@@ -123,68 +154,146 @@ pub mod status {
     pub const SIMULATED: u32 = 1 << 4;
     /// The plant is shutting down; this is its last state.
     pub const SHUTTING_DOWN: u32 = 1 << 5;
+
+    /// Every bit by name, for the forms of a message.
+    pub const FLAGS: Flags = Flags {
+        group: Some(FlagGroup {
+            name: "status_flags",
+            title: "StatusFlags",
+            about: "The status bits one by one",
+        }),
+        bits: &[
+            Flag {
+                name: "holding",
+                bit: HOLDING,
+                about: "Held still instead of a command",
+            },
+            Flag {
+                name: "command_stale",
+                bit: COMMAND_STALE,
+                about: "Newest command too old or missing",
+            },
+            Flag {
+                name: "command_rejected",
+                bit: COMMAND_REJECTED,
+                about: "Newest command rejected",
+            },
+            Flag {
+                name: "command_clamped",
+                bit: COMMAND_CLAMPED,
+                about: "Newest command clamped to the limits",
+            },
+            Flag {
+                name: "simulated",
+                bit: SIMULATED,
+                about: "The plant is a simulation",
+            },
+            Flag {
+                name: "shutting_down",
+                bit: SHUTTING_DOWN,
+                about: "The plant's last state",
+            },
+        ],
+    };
 }
 
 /// What the plant measured at the start of cycle `seq`. Published once per cycle.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
 #[type_name("pushstack.RobotState.v2")]
+#[describe(about = "What the plant measured in one cycle")]
 pub struct RobotState {
     /// Cycle number, starting at 0, +1 per cycle.
+    #[describe(about = "Cycle number, +1 per cycle")]
     pub seq: u64,
     /// Plant time of this measurement, ns since the plant started.
+    #[describe(about = "Plant time, ns since the plant started")]
     pub stamp_ns: u64,
     /// Tool centre point (the robot flange plus tool offset) in the world frame.
+    #[describe(about = "Tool centre point in the world frame")]
     pub tcp_pose: Pose,
     /// Velocity of the TCP in the world frame.
+    #[describe(about = "Velocity of the TCP in the world frame")]
     pub tcp_twist: Twist,
     /// Measured wrench, expressed in `wrench_frame` (normally [`Frame::Tool`]).
+    #[describe(about = "Wrench the environment applies to the tool, in wrench_frame")]
     pub wrench: Wrench,
     /// A [`Frame`] code.
+    #[describe(about = "Frame code", code = Frame::CODE)]
     pub wrench_frame: u32,
     /// [`status`] bits.
+    #[describe(about = "Status bits", flags = status::FLAGS)]
     pub status: u32,
     /// The `seq` of the command applied during the previous cycle (`u64::MAX` if none).
+    #[describe(
+        about = "seq of the command applied in the previous cycle, -1 if none",
+        seq_or_none
+    )]
     pub applied_command_seq: u64,
     /// Cycles in which no fresh command was available so the plant held still.
+    #[describe(about = "Cycles held for want of a fresh command")]
     pub commands_missed: u64,
     /// Commands that were clamped to the velocity limits.
+    #[describe(about = "Commands clamped to the limits")]
     pub commands_clamped: u64,
     /// Commands rejected for non-finite values or unknown codes.
+    #[describe(about = "Commands rejected as invalid")]
     pub commands_rejected: u64,
     /// `CLOCK_MONOTONIC` when the plant published this state, ns (0: not stamped). The clock
     /// is system-wide, so a receiver's own reading minus this is the hop's latency.
+    #[describe(local)]
     pub sent_ns: u64,
 }
 
 /// Flags of [`TwistCommand::flags`].
 pub mod command_flags {
+    use crate::describe::{Flag, Flags};
+
     /// The controller asks the plant to hold still (the twist is zero).
     pub const HOLD: u32 = 1 << 0;
+
+    /// Every bit by name, for the forms of a message.
+    pub const FLAGS: Flags = Flags {
+        group: None,
+        bits: &[Flag {
+            name: "hold",
+            bit: HOLD,
+            about: "The controller asks the plant to hold still",
+        }],
+    };
 }
 
 /// The controller's answer to one [`RobotState`].
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
 #[type_name("pushstack.TwistCommand.v2")]
+#[describe(about = "The controller's answer to one state")]
 pub struct TwistCommand {
     /// Command number, +1 per command.
+    #[describe(about = "Command number, +1 per command")]
     pub seq: u64,
     /// `seq` of the state this command was computed from.
+    #[describe(about = "seq of the state it was computed from")]
     pub answers_state: u64,
     /// `seq` of the [`ActionCommand`] being executed (0 before the first).
+    #[describe(about = "seq of the action being executed")]
     pub action_seq: u64,
     /// Desired TCP velocity, expressed in `frame`.
+    #[describe(about = "Desired TCP velocity, in frame")]
     pub twist: Twist,
     /// A [`Frame`] code.
+    #[describe(about = "Frame code", code = Frame::CODE)]
     pub frame: u32,
     /// [`command_flags`] bits.
+    #[describe(about = "Command flag bits", flags = command_flags::FLAGS)]
     pub flags: u32,
     /// `CLOCK_MONOTONIC` when the controller received the state it answers, ns (0: not
     /// stamped). With [`RobotState::sent_ns`] and [`TwistCommand::sent_ns`] the plant can split
     /// every cycle into hops and compute time without any logging on the way.
+    #[describe(local)]
     pub state_received_ns: u64,
     /// `CLOCK_MONOTONIC` when the controller sent this command, ns (0: not stamped).
+    #[describe(local)]
     pub sent_ns: u64,
 }
 
@@ -221,6 +330,13 @@ impl ActionKind {
             ActionKind::Reorient => "reorient",
         }
     }
+
+    /// An action code's readable names, for the forms of a message.
+    pub const CODE: Code = Code {
+        name_about: "Action name",
+        name: |code| ActionKind::try_from(code).ok().map(ActionKind::name),
+        in_tables: true,
+    };
 }
 
 impl TryFrom<u32> for ActionKind {
@@ -246,6 +362,8 @@ impl TryFrom<u32> for ActionKind {
 
 /// Flags of [`ActionCommand::flags`].
 pub mod action_flags {
+    use crate::describe::{Flag, Flags};
+
     /// Apply the torque-based alignment law `v_along = -k tau_z` during a push.
     pub const ALIGN: u32 = 1 << 0;
     /// Curved-gripper emulation, open loop: `omega_z = A sin(2 pi f t)` during a push.
@@ -255,70 +373,107 @@ pub mod action_flags {
     /// Drag instead of push: advance at the set speed while the z admittance presses down on
     /// top of the object (the clamped point push); contact means the pressing force.
     pub const DRAG: u32 = 1 << 3;
+
+    /// The bits spelled out beside the word in a message's forms: so far the alignment only
+    /// (the others are read from the word).
+    pub const FLAGS: Flags = Flags {
+        group: None,
+        bits: &[Flag {
+            name: "align",
+            bit: ALIGN,
+            about: "Torque-based alignment enabled",
+        }],
+    };
 }
 
 /// Parameters of one action. Each kind reads the fields it needs (see the task schema).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
 #[type_name("pushstack.ActionParams.v2")]
 pub struct ActionParams {
     /// Nominal speed of the action's main motion, m/s.
+    #[describe(about = "Nominal speed of the main motion, m/s")]
     pub speed: f64,
     /// Force that ends the action (contact felt, or contact released below it), N.
+    #[describe(about = "Force that ends the action, N")]
     pub end_force: f64,
     /// Distance that ends the action (push distance, lift height), m.
+    #[describe(about = "Distance that ends the action, m")]
     pub distance: f64,
     /// Admittance reference along the push axis: the force the pusher aims to exert, N.
+    #[describe(about = "Admittance force reference along the push axis, N")]
     pub push_force: f64,
     /// Admittance damping along the push axis, N·s/m.
+    #[describe(about = "Admittance damping along the push axis, N·s/m")]
     pub push_damping: f64,
     /// Admittance reference along z while on the support: upward support force kept, N.
+    #[describe(about = "Support force kept along z, N")]
     pub support_force: f64,
     /// Admittance damping along z, N·s/m.
+    #[describe(about = "Admittance damping along z, N·s/m")]
     pub support_damping: f64,
     /// Alignment gain k in `v_along = -k tau_z`, (m/s)/(N·m).
+    #[describe(about = "Alignment gain k in v = -k tau_z, (m/s)/(N·m)")]
     pub align_gain: f64,
     /// Limit on the along-face alignment speed, m/s.
+    #[describe(about = "Limit on the alignment speed, m/s")]
     pub align_speed_limit: f64,
     /// Force below which object contact counts as lost during a push, N.
+    #[describe(about = "Force below which contact counts as lost, N")]
     pub lost_force: f64,
     /// How long object contact may stay below `lost_force` before the push fails, s.
+    #[describe(about = "How long contact may stay lost, s")]
     pub lost_time: f64,
     /// Push-speed regulation: the contact lever arm `|tau_z / F_y|` at which the push stops,
     /// m (0: no regulation).
+    #[describe(about = "Lever arm at which the push stops, m")]
     pub regulation_lever: f64,
     /// Alignment deadband as a lever arm: `|tau_z| <= align_deadband * |F_y|` commands no
     /// alignment, m.
+    #[describe(about = "Alignment deadband as a lever arm, m")]
     pub align_deadband: f64,
     /// Curved-gripper emulation: amplitude A of the open-loop `omega_z`, and the limit of the
     /// closed loop's, rad/s.
+    #[describe(
+        about = "Curved-gripper emulation: amplitude (open loop) or limit (closed loop) of omega_z, rad/s"
+    )]
     pub yaw_amplitude: f64,
     /// Curved-gripper emulation, open loop: frequency f, Hz.
+    #[describe(about = "Curved-gripper emulation, open loop: frequency, Hz")]
     pub yaw_frequency: f64,
     /// Curved-gripper emulation, closed loop: gain k_z, (rad/s)/(N·m).
+    #[describe(about = "Curved-gripper emulation, closed loop: gain k_z, (rad/s)/(N·m)")]
     pub yaw_gain: f64,
     /// Sensor calibration at the start of the action, s (0: none). Reach zeroes all six
     /// offsets in free air; translate zeroes the torque about z while pressing on the support.
+    #[describe(about = "Sensor calibration at the start of the action, s (0: none)")]
     pub calibration_time: f64,
     /// Plant time after which the action fails, s.
+    #[describe(about = "Plant time after which the action fails, s")]
     pub timeout: f64,
     /// Cut-off of the first-order low-pass the controller applies to the measured wrench
     /// before contact detection and the control laws, Hz (0: unfiltered).
+    #[describe(about = "Cut-off of the controller's wrench low-pass, Hz (0: unfiltered)")]
     pub wrench_filter_hz: f64,
 }
 
 /// The supervisor's order to start one action.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
 #[type_name("pushstack.ActionCommand.v2")]
+#[describe(about = "The order to start one action")]
 pub struct ActionCommand {
     /// Action number, +1 per action, starting at 1.
+    #[describe(about = "Action number, +1 per action, from 1")]
     pub seq: u64,
     /// An [`ActionKind`] code.
+    #[describe(about = "Action code", code = ActionKind::CODE)]
     pub kind: u32,
     /// [`action_flags`] bits.
+    #[describe(about = "Action flag bits", flags = action_flags::FLAGS)]
     pub flags: u32,
     /// The parameters.
+    #[describe(about = "Parameters of the action")]
     pub params: ActionParams,
 }
 
@@ -332,6 +487,24 @@ pub enum ActionOutcome {
     Done = 1,
     /// The action failed (see the reason code).
     Failed = 2,
+}
+
+impl ActionOutcome {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ActionOutcome::Started => "started",
+            ActionOutcome::Done => "done",
+            ActionOutcome::Failed => "failed",
+        }
+    }
+
+    /// An outcome code's readable names, for the forms of a message.
+    pub const CODE: Code = Code {
+        name_about: "started, done, failed or unknown",
+        name: |code| ActionOutcome::try_from(code).ok().map(ActionOutcome::name),
+        in_tables: false,
+    };
 }
 
 impl TryFrom<u32> for ActionOutcome {
@@ -393,6 +566,13 @@ impl EndReason {
             EndReason::AngleReached => "angle reached",
         }
     }
+
+    /// An end reason code's readable names, for the forms of a message.
+    pub const CODE: Code = Code {
+        name_about: "End reason in words",
+        name: |code| EndReason::try_from(code).ok().map(EndReason::describe),
+        in_tables: true,
+    };
 }
 
 impl TryFrom<u32> for EndReason {
@@ -421,47 +601,46 @@ impl TryFrom<u32> for EndReason {
 
 /// The controller's report on an action: sent when it starts and when it ends.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
 #[type_name("pushstack.ActionStatus.v2")]
+#[describe(about = "The start or end of an action")]
 pub struct ActionStatus {
     /// `seq` of the action reported on.
+    #[describe(about = "seq of the action reported on")]
     pub action_seq: u64,
     /// `seq` of the state at which this happened.
+    #[describe(about = "seq of the state at which it happened")]
     pub state_seq: u64,
     /// An [`ActionOutcome`] code.
+    #[describe(about = "Outcome code", code = ActionOutcome::CODE)]
     pub outcome: u32,
     /// An [`EndReason`] code.
+    #[describe(about = "End reason code", code = EndReason::CODE)]
     pub reason: u32,
     /// Largest |F| seen during the action, N.
+    #[describe(about = "Largest |F| during the action, N")]
     pub max_force: f64,
     /// Largest |tau_z| seen during the action, N·m.
+    #[describe(about = "Largest |tau_z| during the action, N·m")]
     pub max_torque_z: f64,
     /// Distance the TCP travelled in the plane during the action, m.
+    #[describe(about = "Distance travelled in the plane, m")]
     pub travelled: f64,
     /// What exactly went wrong, for failures: ASCII, NUL-padded (e.g. the field that carried
     /// a non-finite value). Read it with [`ActionStatus::detail`].
+    #[describe(about = "What exactly went wrong, for failures (may be empty)")]
     pub detail: [u8; 32],
 }
 
 impl ActionStatus {
     /// The detail text (empty if none).
     pub fn detail(&self) -> &str {
-        let end = self
-            .detail
-            .iter()
-            .position(|b| *b == 0)
-            .unwrap_or(self.detail.len());
-        std::str::from_utf8(&self.detail[..end]).unwrap_or("")
+        describe::text(&self.detail)
     }
 
     /// Set the detail text, cut to 32 bytes at a character boundary.
     pub fn set_detail(&mut self, text: &str) {
-        self.detail = [0; 32];
-        let mut end = text.len().min(32);
-        while !text.is_char_boundary(end) {
-            end -= 1;
-        }
-        self.detail[..end].copy_from_slice(&text.as_bytes()[..end]);
+        describe::set_text(&mut self.detail, text);
     }
 }
 
@@ -470,50 +649,73 @@ pub const MAX_OBJECTS: usize = 16;
 
 /// Ground-truth object poses, published by a simulated plant only.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
 #[type_name("pushstack.ObjectPoses.v2")]
+#[describe(about = "Ground-truth object poses")]
 pub struct ObjectPoses {
     /// The `seq` of the robot state of the same cycle.
+    #[describe(about = "seq of the robot state of the same cycle")]
     pub seq: u64,
     /// Plant time, ns.
+    #[describe(about = "Plant time, ns")]
     pub stamp_ns: u64,
     /// How many entries of `poses` are valid, in scene order.
+    #[describe(about = "Number of objects")]
     pub count: u32,
     /// Keeps the layout explicit.
+    #[describe(padding)]
     pub reserved: u32,
     /// World-frame poses of the objects.
+    #[describe(
+        about = "World-frame poses of the objects, in scene order",
+        item = "Pose of one object",
+        len = count
+    )]
     pub poses: [Pose; MAX_OBJECTS],
 }
 
 /// Health of the link between a hardware driver and the robot controller (FRI), published by
 /// the driver once per cycle.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
 #[type_name("pushstack.LinkDiagnostics.v2")]
+#[describe(about = "Health of the robot link")]
 pub struct LinkDiagnostics {
     /// The `seq` of the robot state of the same cycle.
+    #[describe(about = "seq of the robot state of the same cycle")]
     pub seq: u64,
     /// Driver time, ns since the driver started.
+    #[describe(about = "Driver time, ns since the driver started")]
     pub stamp_ns: u64,
     /// Interface state as the robot controller reports it (FRI: 1 monitor, 2 command).
+    #[describe(about = "Interface state (FRI: 1 monitor, 2 command)")]
     pub state: u32,
     /// Link quality as reported (FRI: 0 unacceptable, 1 bad, 2 ok, 3 perfect).
+    #[describe(about = "Link quality (FRI: 0 unacceptable .. 3 perfect)")]
     pub quality: u32,
     /// Fraction of the last 100 packets answered in time.
+    #[describe(about = "Fraction of the last 100 packets answered in time")]
     pub answer_rate: f64,
     /// Mean answer latency over the last 100 packets, s.
+    #[describe(about = "Mean answer latency, s")]
     pub latency: f64,
     /// Latency jitter over the last 100 packets, s.
+    #[describe(about = "Latency jitter, s")]
     pub jitter: f64,
     /// Packets missed since the link came up.
+    #[describe(about = "Packets missed since the link came up")]
     pub misses: u64,
     /// Datagrams received that failed to decode (counted and ignored).
+    #[describe(about = "Datagrams that failed to decode")]
     pub malformed: u64,
     /// Cycles in which the driver held still for want of a fresh twist command.
+    #[describe(about = "Cycles held for want of a fresh command")]
     pub commands_missed: u64,
     /// Why the robot controller last left command mode, as a driver-specific code (0: never).
+    #[describe(about = "Why command mode was last left (0: never)")]
     pub last_fallback: u32,
     /// Keeps the layout explicit.
+    #[describe(padding)]
     pub reserved: u32,
 }
 
@@ -568,6 +770,7 @@ impl Topics {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::describe::{Entries, Record, Shape};
     use std::mem::{align_of, offset_of, size_of};
 
     // The layouts are part of the inter-process contract: a change must be deliberate and
@@ -599,6 +802,125 @@ mod tests {
         ] {
             assert_eq!(align, 8);
         }
+    }
+
+    /// Every message and every part of one, with its size.
+    fn records() -> [(&'static Record, usize); 10] {
+        [
+            (RobotState::RECORD, size_of::<RobotState>()),
+            (TwistCommand::RECORD, size_of::<TwistCommand>()),
+            (ActionCommand::RECORD, size_of::<ActionCommand>()),
+            (ActionStatus::RECORD, size_of::<ActionStatus>()),
+            (ObjectPoses::RECORD, size_of::<ObjectPoses>()),
+            (LinkDiagnostics::RECORD, size_of::<LinkDiagnostics>()),
+            (Pose::RECORD, size_of::<Pose>()),
+            (Twist::RECORD, size_of::<Twist>()),
+            (Wrench::RECORD, size_of::<Wrench>()),
+            (ActionParams::RECORD, size_of::<ActionParams>()),
+        ]
+    }
+
+    /// The size a field's shape implies.
+    fn shape_size(shape: Shape) -> usize {
+        match shape {
+            Shape::U32 => 4,
+            Shape::U64 | Shape::F64 => 8,
+            Shape::Components(c) => 8 * c.names.len(),
+            Shape::Text { capacity } => capacity,
+            Shape::Part(record) => record.size,
+            Shape::Parts {
+                record, capacity, ..
+            } => record.size * capacity,
+        }
+    }
+
+    // The description is the whole message: its fields cover the layout byte for byte, with no
+    // gap a form could miss (a CDR writer walks exactly these), and each shape has its size.
+    #[test]
+    fn every_message_is_described_byte_for_byte() {
+        for (record, size) in records() {
+            assert_eq!(record.size, size, "{}", record.name);
+            let mut end = 0;
+            for field in record.fields {
+                assert_eq!(
+                    field.offset, end,
+                    "{}.{} leaves a gap",
+                    record.name, field.name
+                );
+                assert_eq!(
+                    field.size,
+                    shape_size(field.shape),
+                    "{}.{}",
+                    record.name,
+                    field.name
+                );
+                end = field.offset + field.size;
+            }
+            assert_eq!(end, size, "{} ends in padding", record.name);
+        }
+    }
+
+    #[test]
+    fn every_recorded_field_says_what_it_means() {
+        for (record, _) in records() {
+            for field in record.fields.iter().filter(|f| f.role.recorded()) {
+                assert!(!field.about.is_empty(), "{}.{}", record.name, field.name);
+                if let Shape::Parts {
+                    counted_by: Some(count),
+                    ..
+                } = field.shape
+                {
+                    // The JSON reader cuts the count to the entries it read: it comes first.
+                    let position = |name| record.fields.iter().position(|f| f.name == name);
+                    let counter = position(count).expect("the count is a field");
+                    assert!(counter < position(field.name).unwrap());
+                    assert!(matches!(record.fields[counter].shape, Shape::U32));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_state_has_these_leaves() {
+        let mut names = Vec::new();
+        describe::leaves(&RobotState::default(), Entries::Valid, &mut |path, _, _| {
+            names.push(path.dotted())
+        });
+        let axes = |prefix: &str, axes: &[&str]| -> Vec<String> {
+            axes.iter().map(|a| format!("{prefix}.{a}")).collect()
+        };
+        let mut expected = vec!["seq".to_string(), "stamp_ns".to_string()];
+        expected.extend(axes("tcp_pose.position", &["x", "y", "z"]));
+        expected.extend(axes("tcp_pose.orientation", &["x", "y", "z", "w"]));
+        for part in [
+            "tcp_twist.linear",
+            "tcp_twist.angular",
+            "wrench.force",
+            "wrench.torque",
+        ] {
+            expected.extend(axes(part, &["x", "y", "z"]));
+        }
+        for name in [
+            "wrench_frame",
+            "status",
+            "applied_command_seq",
+            "commands_missed",
+            "commands_clamped",
+            "commands_rejected",
+        ] {
+            expected.push(name.to_string());
+        }
+        assert_eq!(names, expected);
+    }
+
+    #[test]
+    fn codes_and_flags_name_what_the_enumerations_know() {
+        assert_eq!(Frame::CODE.name_of(1), "tool");
+        assert_eq!(ActionKind::CODE.known().count(), 7);
+        assert_eq!(EndReason::CODE.known().count(), 10);
+        assert_eq!(ActionOutcome::CODE.name_of(2), "failed");
+        let bits: u32 = status::FLAGS.bits.iter().map(|f| f.bit).sum();
+        assert_eq!(bits, (status::SHUTTING_DOWN << 1) - 1);
     }
 
     #[test]
