@@ -1,5 +1,6 @@
 //! The recorded topics: one MCAP channel per stack topic.
 
+use shared_types::describe::{Described, Fields, Record};
 use shared_types::{
     ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, Topics, TwistCommand,
 };
@@ -73,6 +74,18 @@ impl Channel {
         }
     }
 
+    /// The description of the channel's message: every form of it is walked from this.
+    pub fn record(self) -> &'static Record {
+        match self {
+            Channel::RobotState => RobotState::RECORD,
+            Channel::TwistCommand => TwistCommand::RECORD,
+            Channel::ActionCommand => ActionCommand::RECORD,
+            Channel::ActionStatus => ActionStatus::RECORD,
+            Channel::ObjectPoses => ObjectPoses::RECORD,
+            Channel::LinkDiagnostics => LinkDiagnostics::RECORD,
+        }
+    }
+
     /// The channel whose schema is named `name`, if any.
     pub fn from_schema_name(name: &str) -> Option<Channel> {
         Channel::ALL.into_iter().find(|c| c.schema_name() == name)
@@ -104,6 +117,18 @@ impl Sample {
             Sample::Status(_) => Channel::ActionStatus,
             Sample::Objects(_) => Channel::ObjectPoses,
             Sample::Link(_) => Channel::LinkDiagnostics,
+        }
+    }
+
+    /// The message, as its description's values.
+    pub(crate) fn message(&self) -> &dyn Fields {
+        match self {
+            Sample::State(m) => m,
+            Sample::Command(m) => m,
+            Sample::Action(m) => m,
+            Sample::Status(m) => m,
+            Sample::Objects(m) => m,
+            Sample::Link(m) => m,
         }
     }
 }
@@ -142,6 +167,7 @@ mod tests {
         );
         for channel in Channel::ALL {
             assert!(channel.topic(&topics).ends_with(channel.leaf()));
+            assert!(channel.schema_name().contains(channel.record().name));
         }
     }
 }

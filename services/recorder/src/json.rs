@@ -1,606 +1,379 @@
-//! The JSON form of each message as stored in the recording, and the way back.
+//! The JSON form of each message as stored in the recording, and the way back, both walked
+//! from the message's one description ([`shared_types::describe`]).
 //!
-//! The layout follows Foxglove's conventions so that its panels name every field: vectors are
-//! `{x, y, z}` objects, orientations `{x, y, z, w}`, poses `{position, orientation}`. Codes
-//! travel as the number plus a readable name (`wrench_frame_name`, `kind_name`, ...), and
-//! status bits as booleans beside the raw word, so that a plot panel can graph them. Reading
-//! back uses only the raw fields; the readable ones are for people.
+//! The layout follows Foxglove's conventions so that its panels name every field: number
+//! arrays with named components are objects (`{x, y, z}`, `{x, y, z, w}`), parts are nested
+//! objects, poses `{position, orientation}`. Codes travel as the number plus a readable name
+//! (`wrench_frame_name`, `kind_name`, ...), and status bits as booleans beside the raw word, so
+//! that a plot panel can graph them. A sequence number that means none is -1 (`u64::MAX` does
+//! not survive a JavaScript reader). A counted array carries its valid entries only; local
+//! fields (bench stamps) and padding are left out. Reading back uses only the raw fields; the
+//! readable ones are for people.
+//!
+//! Non-finite numbers: JSON has none, and the schema gives every number the single type
+//! `number` (viewers refuse type unions), so a NaN or infinite value is left out of its object
+//! and named in the message's [`NON_FINITE`] object instead, by its dotted path, with the
+//! string JavaScript prints for it (`"NaN"`, `"Infinity"`, `"-Infinity"`): a rejected
+//! command's cause matters. The schema says exactly that, so writer and schema agree. A field
+//! missing without such an entry (a recording made before the field existed) reads as its
+//! type's default. Recordings that wrote the strings, or `null`, in place of the number still
+//! read.
 
-use std::collections::BTreeMap;
-
-use serde::de::{self, Visitor};
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
-use shared_types::{
-    action_flags, command_flags, status, ActionCommand, ActionKind, ActionOutcome, ActionParams,
-    ActionStatus, EndReason, Frame, LinkDiagnostics, ObjectPoses, Pose, RobotState, Twist,
-    TwistCommand, Wrench, MAX_OBJECTS,
+use anyhow::{anyhow, bail, Context, Result};
+use serde::ser::{SerializeMap, SerializeSeq};
+use serde::{Serialize, Serializer};
+use serde_json::{Map, Value as Json};
+use shared_types::describe::{
+    self, Described, Entries, Field, Fields, Items, Leaf, Role, Shape, Value, ValueMut,
 };
 
-/// An `f64` that survives JSON. JSON has no NaN or infinity and `serde_json` would write
-/// `null`, losing which one it was; a rejected command's cause matters, so they are written
-/// as the strings JavaScript prints for them (`"NaN"`, `"Infinity"`, `"-Infinity"`).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Num(pub f64);
+/// The key of the object that names a message's non-finite numbers.
+pub const NON_FINITE: &str = "non_finite";
 
-impl Serialize for Num {
-    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        let value = self.0;
-        if value.is_finite() {
-            serializer.serialize_f64(value)
-        } else if value.is_nan() {
-            serializer.serialize_str("NaN")
-        } else if value > 0.0 {
-            serializer.serialize_str("Infinity")
-        } else {
-            serializer.serialize_str("-Infinity")
-        }
+/// The JSON form of `message`.
+pub(crate) fn to_json(message: &dyn Fields) -> serde_json::Result<Vec<u8>> {
+    serde_json::to_vec(&Message(message))
+}
+
+/// The message encoded in `bytes`.
+pub(crate) fn from_json<T: Described>(bytes: &[u8]) -> Result<T> {
+    let json: Json = serde_json::from_slice(bytes).context("not JSON")?;
+    let object = json.as_object().context("not a JSON object")?;
+    let non_finite = match object.get(NON_FINITE) {
+        None => None,
+        Some(Json::Object(names)) => Some(names),
+        Some(other) => bail!("{NON_FINITE}: expected an object, got {other}"),
+    };
+    let mut message = T::default();
+    Reader { non_finite }.fields(&mut message, object, "")?;
+    Ok(message)
+}
+
+/// How JavaScript spells a non-finite number.
+fn spelled(value: f64) -> &'static str {
+    if value.is_nan() {
+        "NaN"
+    } else if value > 0.0 {
+        "Infinity"
+    } else {
+        "-Infinity"
     }
 }
 
-impl<'de> Deserialize<'de> for Num {
-    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        struct NumVisitor;
-        impl Visitor<'_> for NumVisitor {
-            type Value = Num;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a number, \"NaN\", \"Infinity\" or \"-Infinity\"")
-            }
-            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Num, E> {
-                Ok(Num(v))
-            }
-            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Num, E> {
-                Ok(Num(v as f64))
-            }
-            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Num, E> {
-                Ok(Num(v as f64))
-            }
-            fn visit_str<E: de::Error>(self, v: &str) -> Result<Num, E> {
-                match v {
-                    "NaN" => Ok(Num(f64::NAN)),
-                    "Infinity" => Ok(Num(f64::INFINITY)),
-                    "-Infinity" => Ok(Num(f64::NEG_INFINITY)),
-                    _ => Err(E::invalid_value(de::Unexpected::Str(v), &self)),
+fn unspelled(text: &str) -> Option<f64> {
+    match text {
+        "NaN" => Some(f64::NAN),
+        "Infinity" => Some(f64::INFINITY),
+        "-Infinity" => Some(f64::NEG_INFINITY),
+        _ => None,
+    }
+}
+
+/// A top-level message: its fields, then the names of its non-finite numbers if any.
+struct Message<'a>(&'a dyn Fields);
+
+impl Serialize for Message<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut non_finite = Vec::new();
+        describe::leaves(self.0, Entries::Valid, &mut |path, _, leaf| {
+            if let Leaf::F64(v) = leaf {
+                if !v.is_finite() {
+                    non_finite.push((path.dotted(), spelled(v)));
                 }
             }
-            // What other JSON writers make of a non-finite number.
-            fn visit_unit<E: de::Error>(self) -> Result<Num, E> {
-                Ok(Num(f64::NAN))
+        });
+        let mut map = serializer.serialize_map(None)?;
+        write_fields(&mut map, self.0)?;
+        if !non_finite.is_empty() {
+            map.serialize_entry(NON_FINITE, &NonFinite(&non_finite))?;
+        }
+        map.end()
+    }
+}
+
+struct NonFinite<'a>(&'a [(String, &'static str)]);
+
+impl Serialize for NonFinite<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_map(self.0.iter().map(|(path, value)| (path, value)))
+    }
+}
+
+/// A nested part.
+struct Object<'a>(&'a dyn Fields);
+
+impl Serialize for Object<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut map = serializer.serialize_map(None)?;
+        write_fields(&mut map, self.0)?;
+        map.end()
+    }
+}
+
+/// The valid entries of an array of parts.
+struct Array<'a>(&'a dyn Items, usize);
+
+impl Serialize for Array<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let Array(items, valid) = *self;
+        let mut seq = serializer.serialize_seq(Some(valid))?;
+        for item in (0..valid).filter_map(|i| items.item(i)) {
+            seq.serialize_element(&Object(item))?;
+        }
+        seq.end()
+    }
+}
+
+/// Named components; the non-finite ones are left out.
+struct Components<'a>(&'static [&'static str], &'a [f64]);
+
+impl Serialize for Components<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut map = serializer.serialize_map(None)?;
+        for (name, value) in self.0.iter().zip(self.1) {
+            if value.is_finite() {
+                map.serialize_entry(name, value)?;
             }
         }
-        deserializer.deserialize_any(NumVisitor)
+        map.end()
     }
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub(crate) struct Vector3 {
-    x: Num,
-    y: Num,
-    z: Num,
-}
+/// Named bits of a word as booleans.
+struct Bits(&'static [describe::Flag], u32);
 
-impl From<[f64; 3]> for Vector3 {
-    fn from([x, y, z]: [f64; 3]) -> Self {
-        Self {
-            x: Num(x),
-            y: Num(y),
-            z: Num(z),
-        }
-    }
-}
-
-impl From<Vector3> for [f64; 3] {
-    fn from(v: Vector3) -> Self {
-        [v.x.0, v.y.0, v.z.0]
-    }
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub(crate) struct Quaternion {
-    x: Num,
-    y: Num,
-    z: Num,
-    w: Num,
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub(crate) struct PoseJson {
-    position: Vector3,
-    orientation: Quaternion,
-}
-
-impl From<&Pose> for PoseJson {
-    fn from(p: &Pose) -> Self {
-        let [x, y, z, w] = p.orientation;
-        Self {
-            position: p.position.into(),
-            orientation: Quaternion {
-                x: Num(x),
-                y: Num(y),
-                z: Num(z),
-                w: Num(w),
-            },
-        }
-    }
-}
-
-impl From<PoseJson> for Pose {
-    fn from(p: PoseJson) -> Self {
-        let q = p.orientation;
-        Pose {
-            position: p.position.into(),
-            orientation: [q.x.0, q.y.0, q.z.0, q.w.0],
-        }
-    }
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub(crate) struct TwistJson {
-    linear: Vector3,
-    angular: Vector3,
-}
-
-impl From<&Twist> for TwistJson {
-    fn from(t: &Twist) -> Self {
-        Self {
-            linear: t.linear.into(),
-            angular: t.angular.into(),
-        }
-    }
-}
-
-impl From<TwistJson> for Twist {
-    fn from(t: TwistJson) -> Self {
-        Twist {
-            linear: t.linear.into(),
-            angular: t.angular.into(),
-        }
-    }
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub(crate) struct WrenchJson {
-    force: Vector3,
-    torque: Vector3,
-}
-
-impl From<&Wrench> for WrenchJson {
-    fn from(w: &Wrench) -> Self {
-        Self {
-            force: w.force.into(),
-            torque: w.torque.into(),
-        }
-    }
-}
-
-impl From<WrenchJson> for Wrench {
-    fn from(w: WrenchJson) -> Self {
-        Wrench {
-            force: w.force.into(),
-            torque: w.torque.into(),
-        }
-    }
-}
-
-fn frame_name(code: u32) -> &'static str {
-    match Frame::try_from(code) {
-        Ok(Frame::World) => "world",
-        Ok(Frame::Tool) => "tool",
-        Err(_) => "unknown",
-    }
-}
-
-/// [`RobotState::status`] bit by bit.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-pub(crate) struct StatusFlags {
-    holding: bool,
-    command_stale: bool,
-    command_rejected: bool,
-    command_clamped: bool,
-    simulated: bool,
-    shutting_down: bool,
-}
-
-impl From<u32> for StatusFlags {
-    fn from(bits: u32) -> Self {
-        Self {
-            holding: bits & status::HOLDING != 0,
-            command_stale: bits & status::COMMAND_STALE != 0,
-            command_rejected: bits & status::COMMAND_REJECTED != 0,
-            command_clamped: bits & status::COMMAND_CLAMPED != 0,
-            simulated: bits & status::SIMULATED != 0,
-            shutting_down: bits & status::SHUTTING_DOWN != 0,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub(crate) struct RobotStateJson {
-    seq: u64,
-    stamp_ns: u64,
-    tcp_pose: PoseJson,
-    tcp_twist: TwistJson,
-    wrench: WrenchJson,
-    wrench_frame: u32,
-    #[serde(default)]
-    wrench_frame_name: String,
-    status: u32,
-    #[serde(default)]
-    status_flags: StatusFlags,
-    /// -1 when no command was applied yet: `u64::MAX` does not survive a JavaScript reader.
-    applied_command_seq: i64,
-    commands_missed: u64,
-    commands_clamped: u64,
-    commands_rejected: u64,
-}
-
-/// `u64::MAX` (none) as -1; real sequence numbers never reach `i64::MAX`.
-fn optional_seq(seq: u64) -> i64 {
-    i64::try_from(seq).unwrap_or(-1)
-}
-
-impl From<&RobotState> for RobotStateJson {
-    fn from(s: &RobotState) -> Self {
-        Self {
-            seq: s.seq,
-            stamp_ns: s.stamp_ns,
-            tcp_pose: (&s.tcp_pose).into(),
-            tcp_twist: (&s.tcp_twist).into(),
-            wrench: (&s.wrench).into(),
-            wrench_frame: s.wrench_frame,
-            wrench_frame_name: frame_name(s.wrench_frame).to_string(),
-            status: s.status,
-            status_flags: s.status.into(),
-            applied_command_seq: optional_seq(s.applied_command_seq),
-            commands_missed: s.commands_missed,
-            commands_clamped: s.commands_clamped,
-            commands_rejected: s.commands_rejected,
-        }
-    }
-}
-
-impl From<RobotStateJson> for RobotState {
-    fn from(s: RobotStateJson) -> Self {
-        RobotState {
-            seq: s.seq,
-            stamp_ns: s.stamp_ns,
-            tcp_pose: s.tcp_pose.into(),
-            tcp_twist: s.tcp_twist.into(),
-            wrench: s.wrench.into(),
-            wrench_frame: s.wrench_frame,
-            status: s.status,
-            applied_command_seq: u64::try_from(s.applied_command_seq).unwrap_or(u64::MAX),
-            commands_missed: s.commands_missed,
-            commands_clamped: s.commands_clamped,
-            commands_rejected: s.commands_rejected,
-            // Wall-clock stamps of the latency bench; recordings do not carry them.
-            sent_ns: 0,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub(crate) struct TwistCommandJson {
-    seq: u64,
-    answers_state: u64,
-    action_seq: u64,
-    twist: TwistJson,
-    frame: u32,
-    #[serde(default)]
-    frame_name: String,
-    flags: u32,
-    #[serde(default)]
-    hold: bool,
-}
-
-impl From<&TwistCommand> for TwistCommandJson {
-    fn from(c: &TwistCommand) -> Self {
-        Self {
-            seq: c.seq,
-            answers_state: c.answers_state,
-            action_seq: c.action_seq,
-            twist: (&c.twist).into(),
-            frame: c.frame,
-            frame_name: frame_name(c.frame).to_string(),
-            flags: c.flags,
-            hold: c.flags & command_flags::HOLD != 0,
-        }
-    }
-}
-
-impl From<TwistCommandJson> for TwistCommand {
-    fn from(c: TwistCommandJson) -> Self {
-        TwistCommand {
-            seq: c.seq,
-            answers_state: c.answers_state,
-            action_seq: c.action_seq,
-            twist: c.twist.into(),
-            frame: c.frame,
-            flags: c.flags,
-            // Wall-clock stamps of the latency bench; recordings do not carry them.
-            state_received_ns: 0,
-            sent_ns: 0,
-        }
-    }
-}
-
-/// One field of [`ActionParams`]: its name, description with unit, and accessors.
-pub(crate) struct ParamField {
-    pub name: &'static str,
-    pub description: &'static str,
-    pub get: fn(&ActionParams) -> f64,
-    pub set: fn(&mut ActionParams, f64),
-}
-
-macro_rules! param_fields {
-    ($($field:ident: $description:literal),* $(,)?) => {
-        /// Every field of [`ActionParams`], listed once for the JSON form, its schema and the
-        /// CSV export.
-        pub(crate) const PARAMS: &[ParamField] = &[$(ParamField {
-            name: stringify!($field),
-            description: $description,
-            get: |p| p.$field,
-            set: |p, v| p.$field = v,
-        }),*];
-    };
-}
-
-param_fields! {
-    speed: "Nominal speed of the main motion, m/s",
-    end_force: "Force that ends the action, N",
-    distance: "Distance that ends the action, m",
-    push_force: "Admittance force reference along the push axis, N",
-    push_damping: "Admittance damping along the push axis, N·s/m",
-    support_force: "Support force kept along z, N",
-    support_damping: "Admittance damping along z, N·s/m",
-    align_gain: "Alignment gain k in v = -k tau_z, (m/s)/(N·m)",
-    align_speed_limit: "Limit on the alignment speed, m/s",
-    lost_force: "Force below which contact counts as lost, N",
-    lost_time: "How long contact may stay lost, s",
-    regulation_lever: "Lever arm at which the push stops, m",
-    align_deadband: "Alignment deadband as a lever arm, m",
-    yaw_amplitude: "Curved-gripper emulation: amplitude (open loop) or limit (closed loop) of omega_z, rad/s",
-    yaw_frequency: "Curved-gripper emulation, open loop: frequency, Hz",
-    yaw_gain: "Curved-gripper emulation, closed loop: gain k_z, (rad/s)/(N·m)",
-    calibration_time: "Sensor calibration at the start of the action, s (0: none)",
-    timeout: "Plant time after which the action fails, s",
-    wrench_filter_hz: "Cut-off of the controller's wrench low-pass, Hz (0: unfiltered)",
-}
-
-/// [`ActionParams`] by field name. A field missing from an older recording reads as 0.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-#[serde(transparent)]
-pub(crate) struct ActionParamsJson(BTreeMap<String, Num>);
-
-impl From<&ActionParams> for ActionParamsJson {
-    fn from(p: &ActionParams) -> Self {
-        Self(
-            PARAMS
+impl Serialize for Bits {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_map(
+            self.0
                 .iter()
-                .map(|f| (f.name.to_string(), Num((f.get)(p))))
-                .collect(),
+                .map(|flag| (flag.name, self.1 & flag.bit != 0)),
         )
     }
 }
 
-impl From<ActionParamsJson> for ActionParams {
-    fn from(p: ActionParamsJson) -> Self {
-        let mut params = ActionParams::default();
-        for field in PARAMS {
-            if let Some(value) = p.0.get(field.name) {
-                (field.set)(&mut params, value.0);
+fn write_fields<M: SerializeMap>(map: &mut M, value: &dyn Fields) -> Result<(), M::Error> {
+    let mut result = Ok(());
+    value.visit(&mut |field, value| {
+        if result.is_ok() && field.role.recorded() {
+            result = write_field(map, field, value);
+        }
+    });
+    result
+}
+
+fn write_field<M: SerializeMap>(
+    map: &mut M,
+    field: &Field,
+    value: Value<'_>,
+) -> Result<(), M::Error> {
+    let name = field.name;
+    match value {
+        Value::U32(v) => map.serialize_entry(name, &v)?,
+        Value::U64(u64::MAX) if matches!(field.role, Role::SeqOrNone) => {
+            map.serialize_entry(name, &-1)?
+        }
+        Value::U64(v) => map.serialize_entry(name, &v)?,
+        Value::F64(v) if v.is_finite() => map.serialize_entry(name, &v)?,
+        Value::F64(_) => {}
+        Value::Components(values) => {
+            let names = match field.shape {
+                Shape::Components(components) => components.names,
+                _ => &[],
+            };
+            map.serialize_entry(name, &Components(names, values))?
+        }
+        Value::Text(bytes) => map.serialize_entry(name, describe::text(bytes))?,
+        Value::Part(part) => map.serialize_entry(name, &Object(part))?,
+        Value::Parts(items, valid) => map.serialize_entry(name, &Array(items, valid))?,
+    }
+    match (field.role, value) {
+        (Role::Code(code), Value::U32(v)) => {
+            map.serialize_entry(&format!("{name}_name"), code.name_of(v))
+        }
+        (Role::Flags(flags), Value::U32(word)) => match &flags.group {
+            Some(group) => map.serialize_entry(group.name, &Bits(flags.bits, word)),
+            None => flags
+                .bits
+                .iter()
+                .try_for_each(|flag| map.serialize_entry(flag.name, &(word & flag.bit != 0))),
+        },
+        _ => Ok(()),
+    }
+}
+
+/// Reads fields back from a JSON object, the non-finite names at hand.
+struct Reader<'a> {
+    non_finite: Option<&'a Map<String, Json>>,
+}
+
+fn join(prefix: &str, name: &str) -> String {
+    if prefix.is_empty() {
+        name.to_string()
+    } else {
+        format!("{prefix}.{name}")
+    }
+}
+
+impl Reader<'_> {
+    fn fields(
+        &self,
+        target: &mut dyn Fields,
+        object: &Map<String, Json>,
+        prefix: &str,
+    ) -> Result<()> {
+        let mut result = Ok(());
+        target.visit_mut(&mut |field, value| {
+            if result.is_ok() && field.role.recorded() {
+                let path = join(prefix, field.name);
+                result = self.field(field, value, object.get(field.name), &path);
+            }
+        });
+        result
+    }
+
+    fn field(
+        &self,
+        field: &Field,
+        target: ValueMut<'_>,
+        json: Option<&Json>,
+        path: &str,
+    ) -> Result<()> {
+        match target {
+            ValueMut::U32(v) => {
+                if let Some(json) = json {
+                    *v = json
+                        .as_u64()
+                        .and_then(|n| u32::try_from(n).ok())
+                        .ok_or_else(|| anyhow!("{path}: expected a u32, got {json}"))?;
+                }
+            }
+            ValueMut::U64(v) => {
+                if let Some(json) = json {
+                    *v = unsigned(field, json)
+                        .ok_or_else(|| anyhow!("{path}: expected a u64, got {json}"))?;
+                }
+            }
+            ValueMut::F64(v) => {
+                if let Some(number) = self.number(json, path)? {
+                    *v = number;
+                }
+            }
+            ValueMut::Components(values) => {
+                let names = match field.shape {
+                    Shape::Components(components) => components.names,
+                    _ => &[],
+                };
+                let object = optional_object(json, path)?;
+                for (name, v) in names.iter().zip(values) {
+                    if let Some(number) =
+                        self.number(object.and_then(|o| o.get(*name)), &join(path, name))?
+                    {
+                        *v = number;
+                    }
+                }
+            }
+            ValueMut::Text(bytes) => {
+                if let Some(json) = json {
+                    let text = json
+                        .as_str()
+                        .ok_or_else(|| anyhow!("{path}: expected text, got {json}"))?;
+                    describe::set_text(bytes, text);
+                }
+            }
+            ValueMut::Part(part) => {
+                // An absent part reads as an empty one: its fields keep their defaults, or
+                // take the non-finite values named for them.
+                let empty = Map::new();
+                let object = optional_object(json, path)?.unwrap_or(&empty);
+                self.fields(part, object, path)?;
+            }
+            ValueMut::Parts(items, count) => {
+                let entries = match json {
+                    None => &[][..],
+                    Some(Json::Array(entries)) => entries.as_slice(),
+                    Some(other) => bail!("{path}: expected an array, got {other}"),
+                };
+                let read = entries.len().min(items.capacity());
+                for (index, entry) in entries.iter().take(read).enumerate() {
+                    let path = join(path, &index.to_string());
+                    let object = entry
+                        .as_object()
+                        .ok_or_else(|| anyhow!("{path}: expected an object, got {entry}"))?;
+                    if let Some(item) = items.item_mut(index) {
+                        self.fields(item, object, &path)?;
+                    }
+                }
+                // A count beyond the entries present would make readers index garbage.
+                if let Some(count) = count {
+                    *count = (*count).min(u32::try_from(read).unwrap_or(u32::MAX));
+                }
             }
         }
-        params
+        Ok(())
     }
-}
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub(crate) struct ActionCommandJson {
-    seq: u64,
-    kind: u32,
-    #[serde(default)]
-    kind_name: String,
-    flags: u32,
-    #[serde(default)]
-    align: bool,
-    params: ActionParamsJson,
-}
-
-impl From<&ActionCommand> for ActionCommandJson {
-    fn from(a: &ActionCommand) -> Self {
-        Self {
-            seq: a.seq,
-            kind: a.kind,
-            kind_name: ActionKind::try_from(a.kind)
-                .map_or("unknown", ActionKind::name)
-                .to_string(),
-            flags: a.flags,
-            align: a.flags & action_flags::ALIGN != 0,
-            params: (&a.params).into(),
-        }
-    }
-}
-
-impl From<ActionCommandJson> for ActionCommand {
-    fn from(a: ActionCommandJson) -> Self {
-        ActionCommand {
-            seq: a.seq,
-            kind: a.kind,
-            flags: a.flags,
-            params: a.params.into(),
-        }
-    }
-}
-
-fn outcome_name(code: u32) -> &'static str {
-    match ActionOutcome::try_from(code) {
-        Ok(ActionOutcome::Started) => "started",
-        Ok(ActionOutcome::Done) => "done",
-        Ok(ActionOutcome::Failed) => "failed",
-        Err(_) => "unknown",
-    }
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub(crate) struct ActionStatusJson {
-    action_seq: u64,
-    state_seq: u64,
-    outcome: u32,
-    #[serde(default)]
-    outcome_name: String,
-    reason: u32,
-    #[serde(default)]
-    reason_name: String,
-    max_force: Num,
-    max_torque_z: Num,
-    travelled: Num,
-    #[serde(default)]
-    detail: String,
-}
-
-impl From<&ActionStatus> for ActionStatusJson {
-    fn from(s: &ActionStatus) -> Self {
-        Self {
-            action_seq: s.action_seq,
-            state_seq: s.state_seq,
-            outcome: s.outcome,
-            outcome_name: outcome_name(s.outcome).to_string(),
-            reason: s.reason,
-            reason_name: EndReason::try_from(s.reason)
-                .map_or("unknown", EndReason::describe)
-                .to_string(),
-            max_force: Num(s.max_force),
-            max_torque_z: Num(s.max_torque_z),
-            travelled: Num(s.travelled),
-            detail: s.detail().to_string(),
-        }
-    }
-}
-
-impl From<ActionStatusJson> for ActionStatus {
-    fn from(s: ActionStatusJson) -> Self {
-        let mut status = ActionStatus {
-            action_seq: s.action_seq,
-            state_seq: s.state_seq,
-            outcome: s.outcome,
-            reason: s.reason,
-            max_force: s.max_force.0,
-            max_torque_z: s.max_torque_z.0,
-            travelled: s.travelled.0,
-            ..Default::default()
+    /// A number: present, or named as non-finite, or neither (then `None`: the default stays).
+    fn number(&self, json: Option<&Json>, path: &str) -> Result<Option<f64>> {
+        let spelled_out = |text: &str| {
+            unspelled(text).ok_or_else(|| anyhow!("{path}: expected a number, \"NaN\", \"Infinity\" or \"-Infinity\", got \"{text}\""))
         };
-        status.set_detail(&s.detail);
-        status
-    }
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub(crate) struct ObjectPosesJson {
-    seq: u64,
-    stamp_ns: u64,
-    count: u32,
-    /// Only the `count` valid entries (at most [`MAX_OBJECTS`]).
-    poses: Vec<PoseJson>,
-}
-
-impl From<&ObjectPoses> for ObjectPosesJson {
-    fn from(o: &ObjectPoses) -> Self {
-        let valid = (o.count as usize).min(MAX_OBJECTS);
-        Self {
-            seq: o.seq,
-            stamp_ns: o.stamp_ns,
-            count: o.count,
-            poses: o.poses[..valid].iter().map(PoseJson::from).collect(),
+        match json {
+            None => match self.non_finite.and_then(|names| names.get(path)) {
+                None => Ok(None),
+                Some(Json::String(text)) => spelled_out(text).map(Some),
+                Some(other) => bail!("{NON_FINITE}.{path}: expected text, got {other}"),
+            },
+            Some(Json::Number(n)) => n
+                .as_f64()
+                .map(Some)
+                .ok_or_else(|| anyhow!("{path}: {n} is not a number")),
+            // What older recordings, and other JSON writers, make of a non-finite number.
+            Some(Json::String(text)) => spelled_out(text).map(Some),
+            Some(Json::Null) => Ok(Some(f64::NAN)),
+            Some(other) => bail!("{path}: expected a number, got {other}"),
         }
     }
 }
 
-impl From<ObjectPosesJson> for ObjectPoses {
-    fn from(o: ObjectPosesJson) -> Self {
-        let mut poses = [Pose::default(); MAX_OBJECTS];
-        // A count beyond the entries present would make readers index garbage.
-        let valid = (o.count as usize).min(o.poses.len()).min(MAX_OBJECTS);
-        for (slot, pose) in poses.iter_mut().zip(o.poses) {
-            *slot = pose.into();
-        }
-        ObjectPoses {
-            seq: o.seq,
-            stamp_ns: o.stamp_ns,
-            count: valid as u32,
-            reserved: 0,
-            poses,
-        }
+/// A `u64`; a sequence number that may mean none also reads -1 (any negative) as none.
+fn unsigned(field: &Field, json: &Json) -> Option<u64> {
+    match (field.role, json.as_i64()) {
+        (Role::SeqOrNone, Some(n)) if n < 0 => Some(u64::MAX),
+        _ => json.as_u64(),
     }
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub(crate) struct LinkDiagnosticsJson {
-    seq: u64,
-    stamp_ns: u64,
-    state: u32,
-    quality: u32,
-    answer_rate: Num,
-    latency: Num,
-    jitter: Num,
-    misses: u64,
-    malformed: u64,
-    commands_missed: u64,
-    last_fallback: u32,
-}
-
-impl From<&LinkDiagnostics> for LinkDiagnosticsJson {
-    fn from(l: &LinkDiagnostics) -> Self {
-        Self {
-            seq: l.seq,
-            stamp_ns: l.stamp_ns,
-            state: l.state,
-            quality: l.quality,
-            answer_rate: Num(l.answer_rate),
-            latency: Num(l.latency),
-            jitter: Num(l.jitter),
-            misses: l.misses,
-            malformed: l.malformed,
-            commands_missed: l.commands_missed,
-            last_fallback: l.last_fallback,
-        }
-    }
-}
-
-impl From<LinkDiagnosticsJson> for LinkDiagnostics {
-    fn from(l: LinkDiagnosticsJson) -> Self {
-        LinkDiagnostics {
-            seq: l.seq,
-            stamp_ns: l.stamp_ns,
-            state: l.state,
-            quality: l.quality,
-            answer_rate: l.answer_rate.0,
-            latency: l.latency.0,
-            jitter: l.jitter.0,
-            misses: l.misses,
-            malformed: l.malformed,
-            commands_missed: l.commands_missed,
-            last_fallback: l.last_fallback,
-            reserved: 0,
-        }
+fn optional_object<'j>(
+    json: Option<&'j Json>,
+    path: &str,
+) -> Result<Option<&'j Map<String, Json>>> {
+    match json {
+        None => Ok(None),
+        Some(Json::Object(object)) => Ok(Some(object)),
+        Some(other) => bail!("{path}: expected an object, got {other}"),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use shared_types::{
+        action_flags, command_flags, status, ActionCommand, ActionKind, ActionOutcome,
+        ActionParams, ActionStatus, EndReason, LinkDiagnostics, ObjectPoses, Pose, RobotState,
+        Twist, TwistCommand, Wrench,
+    };
 
-    fn round_trip<J, T>(message: &T) -> T
-    where
-        for<'a> J: From<&'a T> + Serialize + serde::de::DeserializeOwned,
-        T: From<J>,
-    {
-        let text = serde_json::to_string(&J::from(message)).unwrap();
-        T::from(serde_json::from_str::<J>(&text).unwrap())
+    fn round_trip<T: Described>(message: &T) -> T {
+        from_json(&to_json(message).unwrap()).unwrap()
     }
 
-    #[test]
-    fn every_message_survives_the_round_trip() {
-        let state = RobotState {
+    fn text<T: Described>(message: &T) -> String {
+        String::from_utf8(to_json(message).unwrap()).unwrap()
+    }
+
+    fn state() -> RobotState {
+        RobotState {
             seq: 12,
             stamp_ns: 12_000_000,
             tcp_pose: Pose {
@@ -622,13 +395,83 @@ mod tests {
             commands_clamped: 1,
             commands_rejected: 2,
             ..Default::default()
+        }
+    }
+
+    // The form itself, spelled out: Foxglove's conventions, the readable fields beside the
+    // raw ones, -1 for none, the bench stamp left out.
+    #[test]
+    fn a_state_is_written_in_the_recorded_form() {
+        let expected = concat!(
+            r#"{"seq":12,"stamp_ns":12000000,"#,
+            r#""tcp_pose":{"position":{"x":0.1,"y":-0.2,"z":0.3},"#,
+            r#""orientation":{"x":0.0,"y":0.0,"z":0.38268343236508984,"w":0.9238795325112867}},"#,
+            r#""tcp_twist":{"linear":{"x":1e-17,"y":2.5,"z":-3.0},"angular":{"x":0.0,"y":0.0,"z":0.1}},"#,
+            r#""wrench":{"force":{"x":1.0,"y":-2.0,"z":3.25},"torque":{"x":0.0,"y":0.0,"z":-0.004}},"#,
+            r#""wrench_frame":1,"wrench_frame_name":"tool","status":17,"#,
+            r#""status_flags":{"holding":true,"command_stale":false,"command_rejected":false,"#,
+            r#""command_clamped":false,"simulated":true,"shutting_down":false},"#,
+            r#""applied_command_seq":-1,"commands_missed":3,"commands_clamped":1,"commands_rejected":2}"#
+        );
+        assert_eq!(
+            text(&RobotState {
+                sent_ns: 99,
+                ..state()
+            }),
+            expected
+        );
+    }
+
+    #[test]
+    fn commands_and_reports_carry_their_readable_names() {
+        let command = TwistCommand {
+            seq: 5,
+            frame: 0,
+            flags: command_flags::HOLD,
+            ..Default::default()
         };
-        assert_eq!(round_trip::<RobotStateJson, _>(&state), state);
+        let written = text(&command);
+        assert!(
+            written.contains(r#""frame":0,"frame_name":"world","flags":1,"hold":true}"#),
+            "{written}"
+        );
+        let action = ActionCommand {
+            kind: ActionKind::Push as u32,
+            flags: action_flags::ALIGN,
+            ..Default::default()
+        };
+        let written = text(&action);
+        assert!(
+            written.contains(
+                r#""kind":3,"kind_name":"push","flags":1,"align":true,"params":{"speed":0.0"#
+            ),
+            "{written}"
+        );
+        let mut report = ActionStatus {
+            outcome: 7,
+            reason: EndReason::Timeout as u32,
+            ..Default::default()
+        };
+        report.set_detail("x");
+        let written = text(&report);
+        assert!(
+            written.contains(
+                r#""outcome":7,"outcome_name":"unknown","reason":6,"reason_name":"timeout""#
+            ),
+            "{written}"
+        );
+        assert!(written.ends_with(r#""detail":"x"}"#), "{written}");
+    }
+
+    #[test]
+    fn every_message_survives_the_round_trip() {
+        let state = state();
+        assert_eq!(round_trip(&state), state);
         let applied = RobotState {
             applied_command_seq: 11,
             ..state
         };
-        assert_eq!(round_trip::<RobotStateJson, _>(&applied), applied);
+        assert_eq!(round_trip(&applied), applied);
 
         let command = TwistCommand {
             seq: 5,
@@ -642,7 +485,7 @@ mod tests {
             flags: command_flags::HOLD,
             ..Default::default()
         };
-        assert_eq!(round_trip::<TwistCommandJson, _>(&command), command);
+        assert_eq!(round_trip(&command), command);
 
         let action = ActionCommand {
             seq: 3,
@@ -655,7 +498,7 @@ mod tests {
                 ..Default::default()
             },
         };
-        assert_eq!(round_trip::<ActionCommandJson, _>(&action), action);
+        assert_eq!(round_trip(&action), action);
 
         let mut report = ActionStatus {
             action_seq: 3,
@@ -668,7 +511,7 @@ mod tests {
             ..Default::default()
         };
         report.set_detail("wrench.torque");
-        assert_eq!(round_trip::<ActionStatusJson, _>(&report), report);
+        assert_eq!(round_trip(&report), report);
 
         let mut objects = ObjectPoses {
             seq: 9,
@@ -677,7 +520,7 @@ mod tests {
             ..Default::default()
         };
         objects.poses[1].position = [0.0, 0.3, 0.025];
-        assert_eq!(round_trip::<ObjectPosesJson, _>(&objects), objects);
+        assert_eq!(round_trip(&objects), objects);
 
         let link = LinkDiagnostics {
             seq: 1,
@@ -693,27 +536,16 @@ mod tests {
             last_fallback: 7,
             reserved: 0,
         };
-        assert_eq!(round_trip::<LinkDiagnosticsJson, _>(&link), link);
+        assert_eq!(round_trip(&link), link);
     }
 
     #[test]
-    fn every_action_parameter_is_listed() {
-        // ActionParams is all f64: a field added there and not to PARAMS would go unrecorded.
-        assert_eq!(
-            PARAMS.len(),
-            std::mem::size_of::<ActionParams>() / std::mem::size_of::<f64>()
-        );
-        let mut params = ActionParams::default();
-        for (i, field) in PARAMS.iter().enumerate() {
-            (field.set)(&mut params, i as f64 + 1.0);
-        }
-        for (i, field) in PARAMS.iter().enumerate() {
-            assert_eq!((field.get)(&params), i as f64 + 1.0, "{}", field.name);
-        }
-    }
-
-    #[test]
-    fn non_finite_values_keep_their_kind() {
+    fn non_finite_values_are_named_beside_and_keep_their_kind() {
+        let mut objects = ObjectPoses {
+            count: 2,
+            ..Default::default()
+        };
+        objects.poses[1].orientation[3] = f64::NAN;
         let command = TwistCommand {
             twist: Twist {
                 linear: [f64::NAN, f64::INFINITY, f64::NEG_INFINITY],
@@ -721,23 +553,62 @@ mod tests {
             },
             ..Default::default()
         };
-        let text = serde_json::to_string(&TwistCommandJson::from(&command)).unwrap();
+        let written = text(&command);
         assert!(
-            text.contains(r#""x":"NaN","y":"Infinity","z":"-Infinity""#),
-            "{text}"
+            written.contains(r#""twist":{"linear":{},"angular""#),
+            "{written}"
         );
-        let back = round_trip::<TwistCommandJson, _>(&command);
+        assert!(
+            written.ends_with(r#""non_finite":{"twist.linear.x":"NaN","twist.linear.y":"Infinity","twist.linear.z":"-Infinity"}}"#),
+            "{written}"
+        );
+        let back = round_trip(&command);
         assert!(back.twist.linear[0].is_nan());
-        assert_eq!(back.twist.linear[1], f64::INFINITY);
-        assert_eq!(back.twist.linear[2], f64::NEG_INFINITY);
-        assert!(serde_json::from_str::<Num>("\"fast\"").is_err());
-        assert!(serde_json::from_str::<Num>("null").unwrap().0.is_nan());
+        assert_eq!(back.twist.linear[1..], [f64::INFINITY, f64::NEG_INFINITY]);
+        assert!(text(&objects).contains(r#""non_finite":{"poses.1.orientation.w":"NaN"}"#));
+        assert!(round_trip(&objects).poses[1].orientation[3].is_nan());
+        let report = ActionStatus {
+            max_force: f64::INFINITY,
+            ..Default::default()
+        };
+        assert_eq!(round_trip(&report).max_force, f64::INFINITY);
+    }
+
+    #[test]
+    fn older_spellings_still_read_and_bad_values_are_refused_by_path() {
+        let old = r#"{"twist":{"linear":{"x":"NaN","y":"Infinity","z":null}},"frame":1}"#;
+        let command: TwistCommand = from_json(old.as_bytes()).unwrap();
+        assert!(command.twist.linear[0].is_nan());
+        assert_eq!(command.twist.linear[1], f64::INFINITY);
+        assert!(command.twist.linear[2].is_nan());
+        assert_eq!(command.frame, 1);
+        let bad = |text: &str| {
+            format!(
+                "{:#}",
+                from_json::<TwistCommand>(text.as_bytes()).unwrap_err()
+            )
+        };
+        assert!(bad(r#"{"twist":{"linear":{"x":"fast"}}}"#).contains("twist.linear.x"));
+        assert!(bad(r#"{"frame":-1}"#).contains("frame: expected a u32"));
+        assert!(bad(r#"{"seq":1.5}"#).contains("seq"));
+        assert!(bad(r#"[1]"#).contains("not a JSON object"));
+        assert!(bad(r#"{"non_finite":{"twist.angular.z":"huge"}}"#).contains("twist.angular.z"));
+    }
+
+    #[test]
+    fn a_field_missing_from_an_older_recording_reads_as_its_default() {
+        let action: ActionCommand = from_json(br#"{"seq":2,"params":{"speed":0.5}}"#).unwrap();
+        assert_eq!(action.seq, 2);
+        assert_eq!(action.params.speed, 0.5);
+        assert_eq!(action.params.wrench_filter_hz, 0.0);
+        let state: RobotState = from_json(br#"{"seq":1}"#).unwrap();
+        assert_eq!(state.tcp_pose.orientation, [0.0, 0.0, 0.0, 1.0]);
     }
 
     #[test]
     fn a_count_beyond_the_entries_present_is_cut() {
         let text = r#"{"seq":1,"stamp_ns":2,"count":9,"poses":[]}"#;
-        let objects = ObjectPoses::from(serde_json::from_str::<ObjectPosesJson>(text).unwrap());
+        let objects: ObjectPoses = from_json(text.as_bytes()).unwrap();
         assert_eq!(objects.count, 0);
     }
 }

@@ -7,6 +7,8 @@
 
 mod channel;
 mod csv;
+#[cfg(test)]
+mod every_form;
 mod json;
 mod ports;
 mod priority;

@@ -3,7 +3,6 @@
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
-use serde::de::DeserializeOwned;
 use shared_types::{
     ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, TwistCommand,
 };
@@ -52,14 +51,6 @@ impl Run {
     }
 }
 
-fn decode<J, T>(data: &[u8]) -> serde_json::Result<T>
-where
-    J: DeserializeOwned,
-    T: From<J>,
-{
-    serde_json::from_slice::<J>(data).map(T::from)
-}
-
 /// Load the recording at `path`. Channels are recognised by their schema name, so that any
 /// instance's recording reads alike; channels of other kinds are skipped.
 pub fn read_run(path: impl AsRef<Path>) -> Result<Run> {
@@ -90,24 +81,12 @@ fn parse_run(bytes: &[u8]) -> Result<Run> {
         }
         let data = message.data.as_ref();
         let decoded = match kind {
-            Channel::RobotState => {
-                decode::<json::RobotStateJson, _>(data).map(|m| run.states.push(m))
-            }
-            Channel::TwistCommand => {
-                decode::<json::TwistCommandJson, _>(data).map(|m| run.commands.push(m))
-            }
-            Channel::ActionCommand => {
-                decode::<json::ActionCommandJson, _>(data).map(|m| run.actions.push(m))
-            }
-            Channel::ActionStatus => {
-                decode::<json::ActionStatusJson, _>(data).map(|m| run.statuses.push(m))
-            }
-            Channel::ObjectPoses => {
-                decode::<json::ObjectPosesJson, _>(data).map(|m| run.object_poses.push(m))
-            }
-            Channel::LinkDiagnostics => {
-                decode::<json::LinkDiagnosticsJson, _>(data).map(|m| run.link_diagnostics.push(m))
-            }
+            Channel::RobotState => json::from_json(data).map(|m| run.states.push(m)),
+            Channel::TwistCommand => json::from_json(data).map(|m| run.commands.push(m)),
+            Channel::ActionCommand => json::from_json(data).map(|m| run.actions.push(m)),
+            Channel::ActionStatus => json::from_json(data).map(|m| run.statuses.push(m)),
+            Channel::ObjectPoses => json::from_json(data).map(|m| run.object_poses.push(m)),
+            Channel::LinkDiagnostics => json::from_json(data).map(|m| run.link_diagnostics.push(m)),
         };
         decoded.with_context(|| {
             format!(

@@ -1,45 +1,53 @@
 //! The JSON Schema of each channel, which tells Foxglove (and any MCAP reader) the fields,
-//! their types and units.
+//! their types and units: walked from the message's one description, as the JSON form is, so
+//! the two describe the same fields by construction (and a test checks what is written).
 //!
 //! Every nested object is spelled out inline, without `$ref`, and every field has a single
-//! `type`: viewers build their field lists from the schema and not all of them resolve
-//! references or type unions. The schemas describe exactly what [`crate::json`] writes; a
-//! test checks the two against each other.
+//! `type`: viewers build their field lists from the schema and Foxglove's reader refuses
+//! references and type unions. So a number field is of type `number` and not required: a
+//! non-finite value is left out and named in the `non_finite` object (see [`crate::json`]).
 
 use serde_json::{json, Map, Value};
-
-use shared_types::{ActionKind, EndReason};
+use shared_types::describe::{Field, Record, Role, Shape};
 
 use crate::channel::Channel;
-use crate::json::PARAMS;
+use crate::json::NON_FINITE;
 
 /// The MCAP schema encoding of every channel.
 pub const SCHEMA_ENCODING: &str = "jsonschema";
 /// The MCAP message encoding of every channel.
 pub const MESSAGE_ENCODING: &str = "json";
 
-fn number(description: &str) -> Value {
-    json!({ "type": "number", "description": description })
+/// One property of an object: its name, schema, and whether every message has it.
+struct Property {
+    name: String,
+    schema: Value,
+    required: bool,
 }
 
-fn integer(description: &str) -> Value {
-    json!({ "type": "integer", "description": description })
+impl Property {
+    fn new(name: impl Into<String>, schema: Value, required: bool) -> Self {
+        Self {
+            name: name.into(),
+            schema,
+            required,
+        }
+    }
 }
 
-fn string(description: &str) -> Value {
-    json!({ "type": "string", "description": description })
+fn typed(kind: &str, description: &str) -> Value {
+    json!({ "type": kind, "description": description })
 }
 
-fn boolean(description: &str) -> Value {
-    json!({ "type": "boolean", "description": description })
-}
-
-fn object(title: &str, description: &str, fields: Vec<(&str, Value)>) -> Value {
-    let required: Vec<&str> = fields.iter().map(|(name, _)| *name).collect();
-    let properties: Map<String, Value> = fields
-        .into_iter()
-        .map(|(name, schema)| (name.to_string(), schema))
+fn object(title: &str, description: &str, properties: Vec<Property>) -> Value {
+    let required: Vec<&str> = properties
+        .iter()
+        .filter(|p| p.required)
+        .map(|p| p.name.as_str())
         .collect();
+    let required = json!(required);
+    let properties: Map<String, Value> =
+        properties.into_iter().map(|p| (p.name, p.schema)).collect();
     json!({
         "title": title,
         "description": description,
@@ -49,272 +57,97 @@ fn object(title: &str, description: &str, fields: Vec<(&str, Value)>) -> Value {
     })
 }
 
-fn vector3(description: &str, unit: &str) -> Value {
-    object(
-        "Vector3",
-        description,
-        vec![
-            ("x", number(unit)),
-            ("y", number(unit)),
-            ("z", number(unit)),
-        ],
-    )
-}
-
-fn pose(description: &str) -> Value {
-    object(
-        "Pose",
-        description,
-        vec![
-            ("position", vector3("Origin in the world frame", "m")),
-            (
-                "orientation",
-                object(
-                    "Quaternion",
-                    "Orientation as a unit quaternion",
-                    vec![
-                        ("x", number("")),
-                        ("y", number("")),
-                        ("z", number("")),
-                        ("w", number("")),
-                    ],
-                ),
-            ),
-        ],
-    )
-}
-
-fn code(description: &str) -> Value {
-    integer(description)
-}
-
-fn robot_state() -> Vec<(&'static str, Value)> {
-    vec![
-        ("seq", integer("Cycle number, +1 per cycle")),
-        (
-            "stamp_ns",
-            integer("Plant time, ns since the plant started"),
-        ),
-        ("tcp_pose", pose("Tool centre point in the world frame")),
-        (
-            "tcp_twist",
-            object(
-                "Twist",
-                "Velocity of the TCP in the world frame",
-                vec![
-                    ("linear", vector3("Linear velocity", "m/s")),
-                    ("angular", vector3("Angular velocity", "rad/s")),
-                ],
-            ),
-        ),
-        (
-            "wrench",
-            object(
-                "Wrench",
-                "Wrench the environment applies to the tool, in wrench_frame",
-                vec![
-                    ("force", vector3("Force", "N")),
-                    ("torque", vector3("Torque about the frame origin", "N·m")),
-                ],
-            ),
-        ),
-        ("wrench_frame", code("Frame code: 0 world, 1 tool")),
-        ("wrench_frame_name", string("world, tool or unknown")),
-        ("status", integer("Status bits")),
-        (
-            "status_flags",
-            object(
-                "StatusFlags",
-                "The status bits one by one",
-                vec![
-                    ("holding", boolean("Held still instead of a command")),
-                    (
-                        "command_stale",
-                        boolean("Newest command too old or missing"),
-                    ),
-                    ("command_rejected", boolean("Newest command rejected")),
-                    (
-                        "command_clamped",
-                        boolean("Newest command clamped to the limits"),
-                    ),
-                    ("simulated", boolean("The plant is a simulation")),
-                    ("shutting_down", boolean("The plant's last state")),
-                ],
-            ),
-        ),
-        (
-            "applied_command_seq",
-            integer("seq of the command applied in the previous cycle, -1 if none"),
-        ),
-        (
-            "commands_missed",
-            integer("Cycles held for want of a fresh command"),
-        ),
-        (
-            "commands_clamped",
-            integer("Commands clamped to the limits"),
-        ),
-        ("commands_rejected", integer("Commands rejected as invalid")),
-    ]
-}
-
-fn twist_command() -> Vec<(&'static str, Value)> {
-    vec![
-        ("seq", integer("Command number, +1 per command")),
-        (
-            "answers_state",
-            integer("seq of the state it was computed from"),
-        ),
-        ("action_seq", integer("seq of the action being executed")),
-        (
-            "twist",
-            object(
-                "Twist",
-                "Desired TCP velocity, in frame",
-                vec![
-                    ("linear", vector3("Linear velocity", "m/s")),
-                    ("angular", vector3("Angular velocity", "rad/s")),
-                ],
-            ),
-        ),
-        ("frame", code("Frame code: 0 world, 1 tool")),
-        ("frame_name", string("world, tool or unknown")),
-        ("flags", integer("Command flag bits")),
-        (
-            "hold",
-            boolean("The controller asks the plant to hold still"),
-        ),
-    ]
-}
-
-/// "0 idle, 1 reach, ..." for every code the message types know.
-fn action_codes() -> String {
-    (0..64)
-        .filter_map(|code| {
-            let kind = ActionKind::try_from(code).ok()?;
-            Some(format!("{code} {}", kind.name()))
-        })
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// "0 not ended, 1 support contact, ..." likewise.
-fn reason_codes() -> String {
-    (0..64)
-        .filter_map(|code| {
-            let reason = EndReason::try_from(code).ok()?;
-            Some(format!("{code} {}", reason.describe()))
-        })
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-fn action_command() -> Vec<(&'static str, Value)> {
-    let params = PARAMS
+fn properties(record: &Record) -> Vec<Property> {
+    record
+        .fields
         .iter()
-        .map(|field| (field.name, number(field.description)))
-        .collect();
-    vec![
-        ("seq", integer("Action number, +1 per action, from 1")),
-        ("kind", code(&format!("Action code: {}", action_codes()))),
-        ("kind_name", string("Action name")),
-        ("flags", integer("Action flag bits")),
-        ("align", boolean("Torque-based alignment enabled")),
-        (
-            "params",
-            object("ActionParams", "Parameters of the action", params),
-        ),
-    ]
+        .filter(|f| f.role.recorded())
+        .flat_map(field)
+        .collect()
 }
 
-fn action_status() -> Vec<(&'static str, Value)> {
-    vec![
-        ("action_seq", integer("seq of the action reported on")),
-        (
-            "state_seq",
-            integer("seq of the state at which it happened"),
-        ),
-        ("outcome", code("Outcome code: 0 started, 1 done, 2 failed")),
-        ("outcome_name", string("started, done, failed or unknown")),
-        (
-            "reason",
-            code(&format!("End reason code: {}", reason_codes())),
-        ),
-        ("reason_name", string("End reason in words")),
-        ("max_force", number("Largest |F| during the action, N")),
-        (
-            "max_torque_z",
-            number("Largest |tau_z| during the action, N·m"),
-        ),
-        ("travelled", number("Distance travelled in the plane, m")),
-        (
-            "detail",
-            string("What exactly went wrong, for failures (may be empty)"),
-        ),
-    ]
+/// The properties one field becomes: itself, and its readable companions.
+fn field(field: &Field) -> Vec<Property> {
+    let about = field.about;
+    let main = match field.shape {
+        Shape::U32 | Shape::U64 => match field.role {
+            Role::Code(code) => {
+                let known: Vec<String> = code
+                    .known()
+                    .map(|(code, name)| format!("{code} {name}"))
+                    .collect();
+                typed("integer", &format!("{about}: {}", known.join(", ")))
+            }
+            _ => typed("integer", about),
+        },
+        Shape::F64 => return vec![Property::new(field.name, typed("number", about), false)],
+        Shape::Components(components) => {
+            let numbers = components
+                .names
+                .iter()
+                .map(|name| Property::new(*name, typed("number", field.unit), false))
+                .collect();
+            object(components.title, about, numbers)
+        }
+        Shape::Text { .. } => typed("string", about),
+        Shape::Part(record) => object(record.name, about, properties(record)),
+        Shape::Parts { record, .. } => json!({
+            "type": "array",
+            "description": about,
+            "items": object(record.name, field.item, properties(record)),
+        }),
+    };
+    let mut out = vec![Property::new(field.name, main, true)];
+    match field.role {
+        Role::Code(code) => out.push(Property::new(
+            format!("{}_name", field.name),
+            typed("string", code.name_about),
+            true,
+        )),
+        Role::Flags(flags) => {
+            let bits = flags
+                .bits
+                .iter()
+                .map(|bit| Property::new(bit.name, typed("boolean", bit.about), true));
+            match &flags.group {
+                Some(group) => out.push(Property::new(
+                    group.name,
+                    object(group.title, group.about, bits.collect()),
+                    true,
+                )),
+                None => out.extend(bits),
+            }
+        }
+        _ => {}
+    }
+    out
 }
 
-fn object_poses() -> Vec<(&'static str, Value)> {
-    vec![
-        ("seq", integer("seq of the robot state of the same cycle")),
-        ("stamp_ns", integer("Plant time, ns")),
-        ("count", integer("Number of objects")),
-        (
-            "poses",
-            json!({
-                "type": "array",
-                "description": "World-frame poses of the objects, in scene order",
-                "items": pose("Pose of one object"),
-            }),
-        ),
-    ]
-}
-
-fn link_diagnostics() -> Vec<(&'static str, Value)> {
-    vec![
-        ("seq", integer("seq of the robot state of the same cycle")),
-        (
-            "stamp_ns",
-            integer("Driver time, ns since the driver started"),
-        ),
-        (
-            "state",
-            integer("Interface state (FRI: 1 monitor, 2 command)"),
-        ),
-        (
-            "quality",
-            integer("Link quality (FRI: 0 unacceptable .. 3 perfect)"),
-        ),
-        (
-            "answer_rate",
-            number("Fraction of the last 100 packets answered in time"),
-        ),
-        ("latency", number("Mean answer latency, s")),
-        ("jitter", number("Latency jitter, s")),
-        ("misses", integer("Packets missed since the link came up")),
-        ("malformed", integer("Datagrams that failed to decode")),
-        (
-            "commands_missed",
-            integer("Cycles held for want of a fresh command"),
-        ),
-        (
-            "last_fallback",
-            integer("Why command mode was last left (0: never)"),
-        ),
-    ]
+/// The `non_finite` object: present only when a number was not finite.
+fn non_finite() -> Property {
+    let schema = json!({
+        "type": "object",
+        "description": "The numbers that were NaN or infinite, by dotted path: JSON has no such \
+                        numbers, so each is left out where it belongs and named here",
+        "properties": {},
+        "additionalProperties": {
+            "type": "string",
+            "enum": ["NaN", "Infinity", "-Infinity"],
+        },
+    });
+    Property::new(NON_FINITE, schema, false)
 }
 
 /// The JSON Schema of `channel`'s messages.
 pub fn schema(channel: Channel) -> Value {
-    let (description, fields) = match channel {
-        Channel::RobotState => ("What the plant measured in one cycle", robot_state()),
-        Channel::TwistCommand => ("The controller's answer to one state", twist_command()),
-        Channel::ActionCommand => ("The order to start one action", action_command()),
-        Channel::ActionStatus => ("The start or end of an action", action_status()),
-        Channel::ObjectPoses => ("Ground-truth object poses", object_poses()),
-        Channel::LinkDiagnostics => ("Health of the robot link", link_diagnostics()),
-    };
-    let mut value = object(channel.schema_name(), description, fields);
+    message_schema(channel.schema_name(), channel.record())
+}
+
+/// The JSON Schema of the messages `record` describes, titled `title`.
+pub(crate) fn message_schema(title: &str, record: &Record) -> Value {
+    let mut fields = properties(record);
+    fields.push(non_finite());
+    let mut value = object(title, record.about, fields);
     if let Value::Object(map) = &mut value {
         map.insert(
             "$schema".to_string(),
@@ -329,11 +162,11 @@ mod tests {
     use super::*;
     use crate::channel::Sample;
     use shared_types::{
-        ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, TwistCommand,
+        ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, Twist, TwistCommand,
     };
 
-    /// Whether `value` matches `schema` exactly: same types, every property present and
-    /// nothing more. Returns the first mismatch's path.
+    /// The first way in which `value` does not match `schema`: a wrong type, a required
+    /// property missing, a property the schema does not name, a string outside its `enum`.
     fn mismatch(schema: &Value, value: &Value, path: &str) -> Option<String> {
         let kind = schema["type"].as_str().unwrap_or("?");
         let fits = match kind {
@@ -348,20 +181,13 @@ mod tests {
         if !fits {
             return Some(format!("{path}: expected {kind}, got {value}"));
         }
-        match kind {
-            "object" => {
-                let properties = schema["properties"].as_object()?;
-                let fields = value.as_object()?;
-                if let Some(extra) = fields.keys().find(|k| !properties.contains_key(*k)) {
-                    return Some(format!("{path}.{extra}: not in the schema"));
-                }
-                properties
-                    .iter()
-                    .find_map(|(name, sub)| match fields.get(name) {
-                        Some(v) => mismatch(sub, v, &format!("{path}.{name}")),
-                        None => Some(format!("{path}.{name}: missing")),
-                    })
+        if let Some(allowed) = schema["enum"].as_array() {
+            if !allowed.contains(value) {
+                return Some(format!("{path}: {value} is not one of {allowed:?}"));
             }
+        }
+        match kind {
+            "object" => object_mismatch(schema, value.as_object()?, path),
             "array" => value
                 .as_array()?
                 .iter()
@@ -371,25 +197,70 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_schemas_describe_what_is_written() {
+    fn object_mismatch(schema: &Value, fields: &Map<String, Value>, path: &str) -> Option<String> {
+        let properties = schema["properties"].as_object()?;
+        let required = schema["required"].as_array().cloned().unwrap_or_default();
+        if let Some(missing) = required
+            .iter()
+            .filter_map(Value::as_str)
+            .find(|name| !fields.contains_key(*name))
+        {
+            return Some(format!("{path}.{missing}: required, missing"));
+        }
+        fields.iter().find_map(|(name, v)| {
+            let sub = match properties.get(name) {
+                Some(sub) => sub,
+                None if schema["additionalProperties"].is_object() => {
+                    &schema["additionalProperties"]
+                }
+                None => return Some(format!("{path}.{name}: not in the schema")),
+            };
+            mismatch(sub, v, &format!("{path}.{name}"))
+        })
+    }
+
+    fn samples() -> Vec<Sample> {
         let mut objects = ObjectPoses {
             count: 2,
             ..Default::default()
         };
         objects.poses[1].position = [0.5, 0.25, 0.0];
-        let samples = [
+        let mut bad_objects = objects;
+        bad_objects.poses[0].orientation[0] = f64::NAN;
+        let bad_command = TwistCommand {
+            twist: Twist {
+                linear: [f64::NAN, f64::INFINITY, f64::NEG_INFINITY],
+                angular: [0.0; 3],
+            },
+            ..Default::default()
+        };
+        let bad_link = LinkDiagnostics {
+            jitter: f64::NAN,
+            ..Default::default()
+        };
+        vec![
             Sample::State(RobotState {
                 applied_command_seq: u64::MAX,
                 ..Default::default()
             }),
+            Sample::State(RobotState {
+                wrench_frame: 7,
+                ..Default::default()
+            }),
             Sample::Command(TwistCommand::default()),
+            Sample::Command(bad_command),
             Sample::Action(ActionCommand::default()),
             Sample::Status(ActionStatus::default()),
             Sample::Objects(objects),
+            Sample::Objects(bad_objects),
             Sample::Link(LinkDiagnostics::default()),
-        ];
-        for sample in samples {
+            Sample::Link(bad_link),
+        ]
+    }
+
+    #[test]
+    fn the_schemas_describe_what_is_written_non_finite_numbers_included() {
+        for sample in samples() {
             let value: Value = serde_json::from_slice(&crate::sink::encode(&sample)).unwrap();
             let schema = schema(sample.channel());
             assert_eq!(schema["title"], sample.channel().schema_name());
@@ -397,5 +268,45 @@ mod tests {
                 panic!("{problem}");
             }
         }
+    }
+
+    // What Foxglove's schema reader needs: one `type` per property, no `$ref`, objects with
+    // their properties spelled out.
+    #[test]
+    fn every_property_has_one_type_and_no_reference() {
+        fn check(schema: &Value, path: &str) {
+            assert!(schema["type"].is_string(), "{path}: {}", schema["type"]);
+            assert!(schema.get("$ref").is_none(), "{path}");
+            if let Some(properties) = schema["properties"].as_object() {
+                for (name, sub) in properties {
+                    check(sub, &format!("{path}.{name}"));
+                }
+            }
+            if schema["type"] == "array" {
+                check(&schema["items"], &format!("{path}[]"));
+            }
+        }
+        for channel in Channel::ALL {
+            check(&schema(channel), channel.leaf());
+        }
+    }
+
+    #[test]
+    fn a_value_the_schema_does_not_name_is_caught() {
+        let schema = schema(Channel::TwistCommand);
+        let written: Value =
+            serde_json::from_slice(&crate::sink::encode(&Sample::Command(Default::default())))
+                .unwrap();
+        let mut extra = written.clone();
+        extra["surprise"] = json!(1);
+        assert!(mismatch(&schema, &extra, "c").unwrap().contains("surprise"));
+        let mut missing = written.clone();
+        missing.as_object_mut().unwrap().remove("frame_name");
+        assert!(mismatch(&schema, &missing, "c")
+            .unwrap()
+            .contains("frame_name"));
+        let mut wrong = written;
+        wrong["non_finite"] = json!({ "twist.linear.x": "Big" });
+        assert!(mismatch(&schema, &wrong, "c").unwrap().contains("Big"));
     }
 }

@@ -17,17 +17,9 @@ use crate::schema::{schema, MESSAGE_ENCODING, SCHEMA_ENCODING};
 
 /// The JSON form of one sample, as stored.
 pub(crate) fn encode(sample: &Sample) -> Vec<u8> {
-    // Serialising these plain structs into memory cannot fail: every map key is a string and
-    // non-finite numbers are written as strings (see `json::Num`).
-    let encoded = match sample {
-        Sample::State(m) => serde_json::to_vec(&json::RobotStateJson::from(m)),
-        Sample::Command(m) => serde_json::to_vec(&json::TwistCommandJson::from(m)),
-        Sample::Action(m) => serde_json::to_vec(&json::ActionCommandJson::from(m)),
-        Sample::Status(m) => serde_json::to_vec(&json::ActionStatusJson::from(m)),
-        Sample::Objects(m) => serde_json::to_vec(&json::ObjectPosesJson::from(m)),
-        Sample::Link(m) => serde_json::to_vec(&json::LinkDiagnosticsJson::from(m)),
-    };
-    encoded.unwrap_or_default()
+    // Serialising these plain values into memory cannot fail: every map key is a string and
+    // no number written is non-finite (see `json`).
+    json::to_json(sample.message()).unwrap_or_default()
 }
 
 /// How many recent states the clock remembers for looking up the stamp of the state a
