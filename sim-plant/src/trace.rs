@@ -2,6 +2,11 @@
 //! the cycle never allocates) and written as CSV at exit. Two lockstep runs of one task must
 //! produce byte-identical files; floats are written in Rust's shortest round-trip form, so the
 //! file is as exact as the numbers.
+//!
+//! A row is described like a message ([`shared_types::describe`]), out of the messages' own
+//! parts ([`Wrench`], [`Twist`]): its columns are its leaves, named compactly from the parts'
+//! short stems (`fx`, `cmd_vx`), so the header and every row come from one walk and cannot
+//! drift apart.
 
 use std::io::Write;
 use std::path::Path;
@@ -9,19 +14,79 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use nalgebra::Isometry3;
 use runtime::gate::Admitted;
+use shared_types::describe::{self, Described, Entries, Leaf, Role};
+use shared_types::{Twist, Wrench};
 
 use crate::world::Sensed;
 
-#[derive(Debug, Clone, Copy)]
+/// Where the TCP is: position and yaw.
+#[derive(Debug, Clone, Copy, Default, Described)]
+struct TcpSite {
+    x: f64,
+    y: f64,
+    z: f64,
+    yaw: f64,
+}
+
+/// Where the first object is in the plane: position and yaw.
+#[derive(Debug, Clone, Copy, Default, Described)]
+struct ObjectSite {
+    x: f64,
+    y: f64,
+    yaw: f64,
+}
+
+/// One cycle.
+#[derive(Debug, Clone, Copy, Default, Described)]
 struct Row {
     cycle: u64,
-    tcp: [f64; 4],
-    force: [f64; 3],
-    torque: [f64; 3],
-    command: [f64; 6],
+    #[describe(short = "tcp_")]
+    tcp: TcpSite,
+    /// The sensed wrench, in the tool frame.
+    #[describe(short = "")]
+    wrench: Wrench,
+    /// The twist applied.
+    #[describe(short = "cmd_")]
+    command: Twist,
     status: u32,
-    command_seq: Option<u64>,
-    object: [f64; 3],
+    /// `seq` of the command applied (`u64::MAX`: none, written -1).
+    #[describe(seq_or_none)]
+    command_seq: u64,
+    #[describe(short = "obj_")]
+    object: ObjectSite,
+}
+
+/// Write the cells of `row`, each after a comma but the first.
+fn write_row(out: &mut impl Write, row: &Row) -> std::io::Result<()> {
+    let mut result = Ok(());
+    let mut first = true;
+    describe::leaves(row, Entries::Valid, &mut |_, field, leaf| {
+        if result.is_err() {
+            return;
+        }
+        let comma = if first { "" } else { "," };
+        first = false;
+        result = match leaf {
+            Leaf::U64(u64::MAX) if matches!(field.role, Role::SeqOrNone) => {
+                write!(out, "{comma}-1")
+            }
+            Leaf::U32(v) => write!(out, "{comma}{v}"),
+            Leaf::U64(v) => write!(out, "{comma}{v}"),
+            Leaf::F64(v) => write!(out, "{comma}{v}"),
+            Leaf::Text(text) => write!(out, "{comma}{text}"),
+            Leaf::Blank => write!(out, "{comma}"),
+        };
+    });
+    result
+}
+
+/// The header: every column's compact name.
+fn header() -> String {
+    let mut names = Vec::new();
+    describe::leaves(&Row::default(), Entries::Valid, &mut |path, _, _| {
+        names.push(path.compact())
+    });
+    names.join(",")
 }
 
 /// The trace of one run.
@@ -57,23 +122,26 @@ impl Trace {
             return;
         }
         let p = sensed.tcp.translation.vector;
-        let object = first_object.map_or([0.0; 3], |o| [o.translation.x, o.translation.y, yaw(&o)]);
-        let t = &applied.twist;
+        let object = first_object.map_or(ObjectSite::default(), |o| ObjectSite {
+            x: o.translation.x,
+            y: o.translation.y,
+            yaw: yaw(&o),
+        });
         self.rows.push(Row {
             cycle,
-            tcp: [p.x, p.y, p.z, yaw(&sensed.tcp)],
-            force: sensed.force.into(),
-            torque: sensed.torque.into(),
-            command: [
-                t.linear[0],
-                t.linear[1],
-                t.linear[2],
-                t.angular[0],
-                t.angular[1],
-                t.angular[2],
-            ],
+            tcp: TcpSite {
+                x: p.x,
+                y: p.y,
+                z: p.z,
+                yaw: yaw(&sensed.tcp),
+            },
+            wrench: Wrench {
+                force: sensed.force.into(),
+                torque: sensed.torque.into(),
+            },
+            command: applied.twist,
             status: applied.status,
-            command_seq: applied.command_seq,
+            command_seq: applied.command_seq.unwrap_or(u64::MAX),
             object,
         });
     }
@@ -83,29 +151,9 @@ impl Trace {
         let file = std::fs::File::create(path)
             .with_context(|| format!("cannot create trace {}", path.display()))?;
         let mut out = std::io::BufWriter::new(file);
-        writeln!(
-            out,
-            "cycle,tcp_x,tcp_y,tcp_z,tcp_yaw,fx,fy,fz,tx,ty,tz,cmd_vx,cmd_vy,cmd_vz,cmd_wx,cmd_wy,cmd_wz,status,command_seq,obj_x,obj_y,obj_yaw"
-        )?;
-        for r in &self.rows {
-            write!(out, "{}", r.cycle)?;
-            for v in r
-                .tcp
-                .iter()
-                .chain(&r.force)
-                .chain(&r.torque)
-                .chain(&r.command)
-            {
-                write!(out, ",{v}")?;
-            }
-            write!(out, ",{}", r.status)?;
-            match r.command_seq {
-                Some(seq) => write!(out, ",{seq}")?,
-                None => write!(out, ",-1")?,
-            }
-            for v in &r.object {
-                write!(out, ",{v}")?;
-            }
+        writeln!(out, "{}", header())?;
+        for row in &self.rows {
+            write_row(&mut out, row)?;
             writeln!(out)?;
         }
         if self.dropped > 0 {
@@ -117,5 +165,64 @@ impl Trace {
         }
         out.flush()?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // The header is part of the trace files compared byte for byte across revisions.
+    #[test]
+    fn the_header_is_the_one_traces_have_always_had() {
+        assert_eq!(
+            header(),
+            "cycle,tcp_x,tcp_y,tcp_z,tcp_yaw,fx,fy,fz,tx,ty,tz,cmd_vx,cmd_vy,cmd_vz,cmd_wx,cmd_wy,\
+             cmd_wz,status,command_seq,obj_x,obj_y,obj_yaw"
+        );
+    }
+
+    #[test]
+    fn a_row_has_a_cell_under_every_column() {
+        let row = Row {
+            cycle: 3,
+            tcp: TcpSite {
+                x: 0.5,
+                y: -0.25,
+                z: 0.0,
+                yaw: 1.0,
+            },
+            wrench: Wrench {
+                force: [1.0, 2.0, 3.0],
+                torque: [4.0, 5.0, 6.0],
+            },
+            command: Twist {
+                linear: [0.125, 0.0, 0.0],
+                angular: [0.0, 0.0, -1.5],
+            },
+            status: 9,
+            command_seq: u64::MAX,
+            object: ObjectSite {
+                x: 0.1,
+                y: 0.2,
+                yaw: 0.3,
+            },
+        };
+        let written = |row: &Row| {
+            let mut out = Vec::new();
+            write_row(&mut out, row).unwrap();
+            String::from_utf8(out).unwrap()
+        };
+        let text = written(&row);
+        assert_eq!(
+            text,
+            "3,0.5,-0.25,0,1,1,2,3,4,5,6,0.125,0,0,0,0,-1.5,9,-1,0.1,0.2,0.3"
+        );
+        assert_eq!(text.split(',').count(), header().split(',').count());
+        let applied = Row {
+            command_seq: 41,
+            ..row
+        };
+        assert!(written(&applied).contains(",9,41,"));
     }
 }
