@@ -257,16 +257,19 @@ pub mod action_flags {
     pub const DRAG: u32 = 1 << 3;
 }
 
-/// Parameters of one action. Each kind reads the fields it needs (see the task schema).
+/// Parameters of one action, the flat wire form. Each kind reads the fields it needs, and a
+/// field's meaning depends on the kind: [`crate::actions`] holds the typed view of each kind and
+/// the one mapping to and from this record.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("pushstack.ActionParams.v2")]
 pub struct ActionParams {
-    /// Nominal speed of the action's main motion, m/s.
+    /// Nominal speed of the action's main motion, m/s (reorient: turn rate, rad/s).
     pub speed: f64,
     /// Force that ends the action (contact felt, or contact released below it), N.
     pub end_force: f64,
-    /// Distance that ends the action (push distance, lift height), m.
+    /// Distance that ends the action (push distance, lift height), m (reorient: turn angle,
+    /// rad).
     pub distance: f64,
     /// Admittance reference along the push axis: the force the pusher aims to exert, N.
     pub push_force: f64,

@@ -10,6 +10,14 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::actions::{ActionOrder, ActionSpec};
+// The per-kind parameter types a task file holds, so that readers of the file need only this
+// module.
+pub use crate::actions::{
+    DisconnectParams, PushMode, PushParams, RaiseParams, ReachParams, ReorientDegrees,
+    TranslateParams, YawMode,
+};
+
 /// A file that could not be used, with the place and the reason.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoadError {
@@ -387,421 +395,59 @@ pub const CEILING_LINEAR_SPEED: f64 = 0.5;
 /// See [`CEILING_LINEAR_SPEED`].
 pub const CEILING_ANGULAR_SPEED: f64 = 2.0;
 
-/// One atomic action. The `kind` field selects the variant.
+/// One atomic action. The `kind` field selects the variant; each variant holds the typed
+/// parameters of its kind (see [`crate::actions`], which also maps them to the wire).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, tag = "kind", rename_all = "lowercase")]
+#[serde(tag = "kind", rename_all = "lowercase")]
 pub enum Action {
     /// Move down until the support is felt.
-    Reach {
-        /// Descent speed, m/s.
-        #[serde(default = "d_reach_speed")]
-        speed: f64,
-        /// Upward force that counts as support contact, N.
-        #[serde(default = "d_contact_force")]
-        contact_force: f64,
-        /// Before descending, hold still in free air for this long and zero the sensor's
-        /// offsets (all six components), s (0: no calibration).
-        #[serde(default = "d_calibration_time")]
-        calibrate: f64,
-        /// s.
-        #[serde(default = "d_action_timeout")]
-        timeout: f64,
-    },
+    Reach(ReachParams),
     /// Slide along the support in the push direction until the object is felt.
-    Translate {
-        /// m/s.
-        #[serde(default = "d_translate_speed")]
-        speed: f64,
-        /// Force against the push direction that counts as object contact, N.
-        #[serde(default = "d_object_force")]
-        contact_force: f64,
-        /// Support force kept by the z admittance, N.
-        #[serde(default = "d_support_force")]
-        support_force: f64,
-        /// N·s/m.
-        #[serde(default = "d_support_damping")]
-        support_damping: f64,
-        /// Before sliding, press on the support for this long and zero the torque about z
-        /// (the support alone exerts none), s (0: no calibration).
-        #[serde(default = "d_calibration_time")]
-        calibrate: f64,
-        /// s.
-        #[serde(default = "d_action_timeout")]
-        timeout: f64,
-    },
+    Translate(TranslateParams),
     /// Push by admittance along the push direction, aligning by torque, for a distance.
-    Push {
-        /// Distance to cover along the push direction, m.
-        distance: f64,
-        /// Admittance reference force along the push direction, N.
-        #[serde(default = "d_push_force")]
-        push_force: f64,
-        /// N·s/m.
-        #[serde(default = "d_push_damping")]
-        push_damping: f64,
-        /// Largest push speed, m/s.
-        #[serde(default = "d_push_speed")]
-        max_speed: f64,
-        /// Apply the alignment law.
-        #[serde(default = "d_true")]
-        align: bool,
-        /// (m/s)/(N·m).
-        #[serde(default = "d_align_gain")]
-        align_gain: f64,
-        /// Alignment deadband as a lever arm: no alignment while `|tau_z / F_y|` is below it,
-        /// m.
-        #[serde(default = "d_align_deadband")]
-        align_deadband: f64,
-        /// Push-speed regulation while aligning: the contact lever arm `|tau_z / F_y|` at which
-        /// the push stops, m (0 disables it).
-        #[serde(default = "d_regulation_lever")]
-        regulation_lever: f64,
-        /// m/s.
-        #[serde(default = "d_align_speed_limit")]
-        align_speed_limit: f64,
-        /// N.
-        #[serde(default = "d_support_force")]
-        support_force: f64,
-        /// N·s/m.
-        #[serde(default = "d_support_damping")]
-        support_damping: f64,
-        /// Object contact below this force counts as lost, N (0: not judged, for objects too
-        /// light to be felt).
-        #[serde(default = "d_lost_force")]
-        lost_force: f64,
-        /// How long contact may stay lost before the push fails, s.
-        #[serde(default = "d_lost_time")]
-        lost_time: f64,
-        /// `push` (admittance against the object's face) or `drag` (the clamped point push:
-        /// advance at `max_speed` while pressing down on top of the object with
-        /// `support_force`).
-        #[serde(default)]
-        mode: PushMode,
-        /// Curved-gripper emulation: `none`, `oscillate` (open loop, `omega_z = A sin(2 pi f
-        /// t)`) or `torque` (closed loop, `omega_z = k_z tau_z`).
-        #[serde(default)]
-        yaw: YawMode,
-        /// A of the oscillation, rad/s; also the largest yaw rate of the closed loop.
-        #[serde(default = "d_yaw_amplitude")]
-        yaw_amplitude: f64,
-        /// f of the oscillation, Hz (the default makes it `0.2 sin t`).
-        #[serde(default = "d_yaw_frequency")]
-        yaw_frequency: f64,
-        /// k_z of the closed loop, (rad/s)/(N·m).
-        #[serde(default = "d_yaw_gain")]
-        yaw_gain: f64,
-        /// s.
-        #[serde(default = "d_push_timeout")]
-        timeout: f64,
-    },
+    Push(PushParams),
     /// Lift until every contact is released and the height is gained.
-    Disconnect {
-        /// m/s.
-        #[serde(default = "d_reach_speed")]
-        speed: f64,
-        /// Height to gain, m.
-        #[serde(default = "d_lift")]
-        height: f64,
-        /// |F| below which contact counts as released, N.
-        #[serde(default = "d_release_force")]
-        release_force: f64,
-        /// s.
-        #[serde(default = "d_action_timeout")]
-        timeout: f64,
-    },
+    Disconnect(DisconnectParams),
     /// Move straight up by a height.
-    Raise {
-        /// m/s.
-        #[serde(default = "d_reach_speed")]
-        speed: f64,
-        /// m.
-        height: f64,
-        /// s.
-        #[serde(default = "d_action_timeout")]
-        timeout: f64,
-    },
+    Raise(RaiseParams),
     /// Turn the tool about the vertical axis by an angle (positive: counter-clockwise seen
     /// from above).
-    Reorient {
-        /// rad/s.
-        #[serde(default = "d_turn_speed")]
-        angular_speed: f64,
-        /// Degrees.
-        angle_deg: f64,
-        /// s.
-        #[serde(default = "d_action_timeout")]
-        timeout: f64,
-    },
-}
-
-/// How a push moves along the push direction.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PushMode {
-    /// Admittance against the object's face.
-    #[default]
-    Push,
-    /// Advance at a set speed while pressing down on top of the object.
-    Drag,
-}
-
-/// Curved-gripper emulation during a push.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum YawMode {
-    /// No yaw motion.
-    #[default]
-    None,
-    /// Open loop: `omega_z = A sin(2 pi f t)`.
-    Oscillate,
-    /// Closed loop: `omega_z = k_z tau_z`.
-    Torque,
-}
-
-fn d_calibration_time() -> f64 {
-    0.2
-}
-fn d_yaw_amplitude() -> f64 {
-    0.2
-}
-fn d_yaw_frequency() -> f64 {
-    1.0 / (2.0 * std::f64::consts::PI)
-}
-fn d_yaw_gain() -> f64 {
-    2.0
-}
-fn d_turn_speed() -> f64 {
-    0.2
-}
-fn d_reach_speed() -> f64 {
-    0.02
-}
-fn d_contact_force() -> f64 {
-    2.0
-}
-fn d_object_force() -> f64 {
-    3.0
-}
-fn d_translate_speed() -> f64 {
-    0.03
-}
-fn d_support_force() -> f64 {
-    2.0
-}
-fn d_support_damping() -> f64 {
-    400.0
-}
-fn d_push_force() -> f64 {
-    15.0
-}
-fn d_push_damping() -> f64 {
-    200.0
-}
-fn d_push_speed() -> f64 {
-    0.04
-}
-fn d_true() -> bool {
-    true
-}
-fn d_align_gain() -> f64 {
-    1.0
-}
-fn d_regulation_lever() -> f64 {
-    0.02
-}
-fn d_align_deadband() -> f64 {
-    0.01
-}
-fn d_align_speed_limit() -> f64 {
-    0.05
-}
-fn d_lost_force() -> f64 {
-    1.0
-}
-fn d_lost_time() -> f64 {
-    0.5
-}
-fn d_lift() -> f64 {
-    0.05
-}
-fn d_release_force() -> f64 {
-    0.5
-}
-fn d_action_timeout() -> f64 {
-    20.0
-}
-fn d_push_timeout() -> f64 {
-    60.0
+    Reorient(ReorientDegrees),
 }
 
 impl Action {
     /// The action's name as written in task files.
     pub fn name(&self) -> &'static str {
+        self.spec().kind().name()
+    }
+
+    /// The typed view of the action, in SI units.
+    pub fn spec(&self) -> ActionSpec {
         match self {
-            Action::Reach { .. } => "reach",
-            Action::Translate { .. } => "translate",
-            Action::Push { .. } => "push",
-            Action::Disconnect { .. } => "disconnect",
-            Action::Raise { .. } => "raise",
-            Action::Reorient { .. } => "reorient",
+            Action::Reach(p) => ActionSpec::Reach(*p),
+            Action::Translate(p) => ActionSpec::Translate(*p),
+            Action::Push(p) => ActionSpec::Push(*p),
+            Action::Disconnect(p) => ActionSpec::Disconnect(*p),
+            Action::Raise(p) => ActionSpec::Raise(*p),
+            Action::Reorient(p) => ActionSpec::Reorient(p.params()),
         }
     }
 }
 
 impl Task {
-    /// Action `index` as the supervisor sends it to the controller (sequence number
-    /// `index + 1`), with the task-wide sensing settings.
-    pub fn command(&self, index: usize) -> crate::messages::ActionCommand {
-        let mut command = self.actions[index].to_command(index as u64 + 1);
-        command.params.wrench_filter_hz = self.sensing.wrench_filter_hz;
-        command
-    }
-}
-
-impl Action {
-    /// The action as the supervisor sends it to the controller.
-    pub fn to_command(&self, seq: u64) -> crate::messages::ActionCommand {
-        use crate::messages::{action_flags, ActionCommand, ActionKind, ActionParams};
-        let (kind, flags, params) = match *self {
-            Action::Reach {
-                speed,
-                contact_force,
-                calibrate,
-                timeout,
-            } => (
-                ActionKind::Reach,
-                0,
-                ActionParams {
-                    speed,
-                    end_force: contact_force,
-                    calibration_time: calibrate,
-                    timeout,
-                    ..Default::default()
-                },
-            ),
-            Action::Translate {
-                speed,
-                contact_force,
-                support_force,
-                support_damping,
-                calibrate,
-                timeout,
-            } => (
-                ActionKind::Translate,
-                0,
-                ActionParams {
-                    speed,
-                    end_force: contact_force,
-                    support_force,
-                    support_damping,
-                    calibration_time: calibrate,
-                    timeout,
-                    ..Default::default()
-                },
-            ),
-            Action::Push {
-                distance,
-                push_force,
-                push_damping,
-                max_speed,
-                align,
-                align_gain,
-                align_deadband,
-                regulation_lever,
-                align_speed_limit,
-                support_force,
-                support_damping,
-                lost_force,
-                lost_time,
-                mode,
-                yaw,
-                yaw_amplitude,
-                yaw_frequency,
-                yaw_gain,
-                timeout,
-            } => (
-                ActionKind::Push,
-                (if align { action_flags::ALIGN } else { 0 })
-                    | match mode {
-                        PushMode::Push => 0,
-                        PushMode::Drag => action_flags::DRAG,
-                    }
-                    | match yaw {
-                        YawMode::None => 0,
-                        YawMode::Oscillate => action_flags::OSCILLATE,
-                        YawMode::Torque => action_flags::YAW_FEEDBACK,
-                    },
-                ActionParams {
-                    speed: max_speed,
-                    distance,
-                    push_force,
-                    push_damping,
-                    support_force,
-                    support_damping,
-                    align_gain,
-                    align_speed_limit,
-                    regulation_lever,
-                    align_deadband,
-                    lost_force,
-                    lost_time,
-                    yaw_amplitude,
-                    yaw_frequency,
-                    yaw_gain,
-                    timeout,
-                    ..Default::default()
-                },
-            ),
-            Action::Raise {
-                speed,
-                height,
-                timeout,
-            } => (
-                ActionKind::Raise,
-                0,
-                ActionParams {
-                    speed,
-                    distance: height,
-                    timeout,
-                    ..Default::default()
-                },
-            ),
-            Action::Reorient {
-                angular_speed,
-                angle_deg,
-                timeout,
-            } => (
-                ActionKind::Reorient,
-                0,
-                ActionParams {
-                    speed: angular_speed,
-                    distance: angle_deg.to_radians(),
-                    timeout,
-                    ..Default::default()
-                },
-            ),
-            Action::Disconnect {
-                speed,
-                height,
-                release_force,
-                timeout,
-            } => (
-                ActionKind::Disconnect,
-                0,
-                ActionParams {
-                    speed,
-                    distance: height,
-                    end_force: release_force,
-                    timeout,
-                    ..Default::default()
-                },
-            ),
-        };
-        ActionCommand {
-            seq,
-            kind: kind as u32,
-            flags,
-            params,
+    /// Action `index` as the supervisor orders it (sequence number `index + 1`), with the
+    /// task-wide sensing settings.
+    pub fn order(&self, index: usize) -> ActionOrder {
+        ActionOrder {
+            seq: index as u64 + 1,
+            action: self.actions[index].spec(),
+            wrench_filter_hz: self.sensing.wrench_filter_hz,
         }
+    }
+
+    /// [`Task::order`] in its wire form, as the supervisor sends it to the controller.
+    pub fn command(&self, index: usize) -> crate::messages::ActionCommand {
+        self.order(index).command()
     }
 }
 
@@ -1231,114 +877,78 @@ fn validate_task(task: &Task) -> Result<(), Issue> {
         let q = |s: &str| format!("actions[{i}].{s}");
         let speed_unit = "m/s (limits.max_linear_speed)";
         match action {
-            Action::Reach {
-                speed,
-                contact_force,
-                calibrate,
-                timeout,
-            } => {
-                check_range(*calibrate, 0.0, 10.0, q("calibrate"), "s")?;
-                check_positive(*speed, vmax, q("speed"), speed_unit)?;
-                check_positive(*contact_force, 100.0, q("contact_force"), "N")?;
-                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
+            Action::Reach(p) => {
+                check_range(p.calibrate, 0.0, 10.0, q("calibrate"), "s")?;
+                check_positive(p.speed, vmax, q("speed"), speed_unit)?;
+                check_positive(p.contact_force, 100.0, q("contact_force"), "N")?;
+                check_positive(p.timeout, 3600.0, q("timeout"), "s")?;
             }
-            Action::Translate {
-                speed,
-                contact_force,
-                support_force,
-                support_damping,
-                calibrate,
-                timeout,
-            } => {
-                check_range(*calibrate, 0.0, 10.0, q("calibrate"), "s")?;
-                check_positive(*speed, vmax, q("speed"), speed_unit)?;
-                check_positive(*contact_force, 100.0, q("contact_force"), "N")?;
-                check_range(*support_force, 0.0, 50.0, q("support_force"), "N")?;
-                check_positive(*support_damping, 1e5, q("support_damping"), "N·s/m")?;
-                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
+            Action::Translate(p) => {
+                check_range(p.calibrate, 0.0, 10.0, q("calibrate"), "s")?;
+                check_positive(p.speed, vmax, q("speed"), speed_unit)?;
+                check_positive(p.contact_force, 100.0, q("contact_force"), "N")?;
+                check_range(p.support_force, 0.0, 50.0, q("support_force"), "N")?;
+                check_positive(p.support_damping, 1e5, q("support_damping"), "N·s/m")?;
+                check_positive(p.timeout, 3600.0, q("timeout"), "s")?;
             }
-            Action::Push {
-                distance,
-                push_force,
-                push_damping,
-                max_speed,
-                align: _,
-                align_gain,
-                align_deadband,
-                regulation_lever,
-                align_speed_limit,
-                support_force,
-                support_damping,
-                lost_force,
-                lost_time,
-                mode: _,
-                yaw: _,
-                yaw_amplitude,
-                yaw_frequency,
-                yaw_gain,
-                timeout,
-            } => {
-                let wmax = l.max_angular_speed;
-                check_range(
-                    *yaw_amplitude,
-                    0.0,
-                    wmax,
-                    q("yaw_amplitude"),
-                    "rad/s (limits.max_angular_speed)",
-                )?;
-                check_range(*yaw_frequency, 0.0, 10.0, q("yaw_frequency"), "Hz")?;
-                check_range(*yaw_gain, 0.0, 100.0, q("yaw_gain"), "(rad/s)/(N·m)")?;
-                check_positive(*distance, 5.0, q("distance"), "m")?;
-                check_positive(*push_force, 200.0, q("push_force"), "N")?;
-                check_positive(*push_damping, 1e5, q("push_damping"), "N·s/m")?;
-                check_positive(*max_speed, vmax, q("max_speed"), speed_unit)?;
-                check_range(*align_gain, 0.0, 10.0, q("align_gain"), "(m/s)/(N·m)")?;
-                check_range(*regulation_lever, 0.0, 1.0, q("regulation_lever"), "m")?;
-                check_range(*align_deadband, 0.0, 1.0, q("align_deadband"), "m")?;
-                check_positive(*align_speed_limit, vmax, q("align_speed_limit"), speed_unit)?;
-                check_range(*support_force, 0.0, 50.0, q("support_force"), "N")?;
-                check_positive(*support_damping, 1e5, q("support_damping"), "N·s/m")?;
-                check_range(*lost_force, 0.0, 100.0, q("lost_force"), "N")?;
-                check_positive(*lost_time, 60.0, q("lost_time"), "s")?;
-                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
+            Action::Push(p) => validate_push(p, l, &q)?,
+            Action::Disconnect(p) => {
+                check_positive(p.speed, vmax, q("speed"), speed_unit)?;
+                check_positive(p.height, 2.0, q("height"), "m")?;
+                check_positive(p.release_force, 100.0, q("release_force"), "N")?;
+                check_positive(p.timeout, 3600.0, q("timeout"), "s")?;
             }
-            Action::Disconnect {
-                speed,
-                height,
-                release_force,
-                timeout,
-            } => {
-                check_positive(*speed, vmax, q("speed"), speed_unit)?;
-                check_positive(*height, 2.0, q("height"), "m")?;
-                check_positive(*release_force, 100.0, q("release_force"), "N")?;
-                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
+            Action::Raise(p) => {
+                check_positive(p.speed, vmax, q("speed"), speed_unit)?;
+                check_positive(p.height, 2.0, q("height"), "m")?;
+                check_positive(p.timeout, 3600.0, q("timeout"), "s")?;
             }
-            Action::Raise {
-                speed,
-                height,
-                timeout,
-            } => {
-                check_positive(*speed, vmax, q("speed"), speed_unit)?;
-                check_positive(*height, 2.0, q("height"), "m")?;
-                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
-            }
-            Action::Reorient {
-                angular_speed,
-                angle_deg,
-                timeout,
-            } => {
+            Action::Reorient(p) => {
                 check_positive(
-                    *angular_speed,
+                    p.angular_speed,
                     l.max_angular_speed,
                     q("angular_speed"),
                     "rad/s (limits.max_angular_speed)",
                 )?;
-                check_range(*angle_deg, -360.0, 360.0, q("angle_deg"), "°")?;
-                check_positive(*timeout, 3600.0, q("timeout"), "s")?;
+                check_range(p.angle_deg, -360.0, 360.0, q("angle_deg"), "°")?;
+                check_positive(p.timeout, 3600.0, q("timeout"), "s")?;
             }
         }
     }
     Ok(())
+}
+
+/// The checks of one push, `q` giving a field's path.
+fn validate_push(p: &PushParams, l: &Limits, q: &dyn Fn(&str) -> String) -> Result<(), Issue> {
+    let vmax = l.max_linear_speed;
+    let speed_unit = "m/s (limits.max_linear_speed)";
+    check_range(
+        p.yaw_amplitude,
+        0.0,
+        l.max_angular_speed,
+        q("yaw_amplitude"),
+        "rad/s (limits.max_angular_speed)",
+    )?;
+    check_range(p.yaw_frequency, 0.0, 10.0, q("yaw_frequency"), "Hz")?;
+    check_range(p.yaw_gain, 0.0, 100.0, q("yaw_gain"), "(rad/s)/(N·m)")?;
+    check_positive(p.distance, 5.0, q("distance"), "m")?;
+    check_positive(p.push_force, 200.0, q("push_force"), "N")?;
+    check_positive(p.push_damping, 1e5, q("push_damping"), "N·s/m")?;
+    check_positive(p.max_speed, vmax, q("max_speed"), speed_unit)?;
+    check_range(p.align_gain, 0.0, 10.0, q("align_gain"), "(m/s)/(N·m)")?;
+    check_range(p.regulation_lever, 0.0, 1.0, q("regulation_lever"), "m")?;
+    check_range(p.align_deadband, 0.0, 1.0, q("align_deadband"), "m")?;
+    check_positive(
+        p.align_speed_limit,
+        vmax,
+        q("align_speed_limit"),
+        speed_unit,
+    )?;
+    check_range(p.support_force, 0.0, 50.0, q("support_force"), "N")?;
+    check_positive(p.support_damping, 1e5, q("support_damping"), "N·s/m")?;
+    check_range(p.lost_force, 0.0, 100.0, q("lost_force"), "N")?;
+    check_positive(p.lost_time, 60.0, q("lost_time"), "s")?;
+    check_positive(p.timeout, 3600.0, q("timeout"), "s")
 }
 
 fn validate_against_scene(task: &Task, scene: &Scene) -> Result<(), Issue> {

@@ -8,7 +8,9 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use common::{run_cli, scratch, supervisor_exe};
-use shared_types::schema::{load_task_file, Action, PushMode, ResolvedTask};
+use shared_types::schema::{
+    load_task_file, Action, PushMode, PushParams, ResolvedTask, TranslateParams,
+};
 use supervisor::reproduce::Outcome;
 use supervisor::summary::Summary;
 
@@ -222,7 +224,7 @@ fn closed_loop_edge_contact_stack_is_delivered() {
 /// The gains of an action, as text, or None for actions without gains.
 fn gains(action: &Action) -> Option<String> {
     match action {
-        Action::Push {
+        Action::Push(PushParams {
             push_force,
             push_damping,
             max_speed,
@@ -237,18 +239,18 @@ fn gains(action: &Action) -> Option<String> {
             yaw_frequency,
             yaw_gain,
             ..
-        } => Some(format!(
+        }) => Some(format!(
             "push {mode:?}: F {push_force} D {push_damping} v {max_speed} k {align_gain} \
              band {align_deadband} lever {regulation_lever} valign {align_speed_limit} \
              support {support_force}/{support_damping} yaw {yaw_amplitude}/{yaw_frequency}/{yaw_gain}"
         )),
-        Action::Translate {
+        Action::Translate(TranslateParams {
             speed,
             contact_force,
             support_force,
             support_damping,
             ..
-        } => Some(format!(
+        }) => Some(format!(
             "translate: v {speed} F {contact_force} support {support_force}/{support_damping}"
         )),
         _ => None,
@@ -282,11 +284,11 @@ fn one_set_of_gains_per_end_effector_and_sensor_errors_on_everywhere() {
         for action in &task.task.actions {
             if let Some(g) = gains(action) {
                 let kind = match action {
-                    Action::Push {
+                    Action::Push(PushParams {
                         mode: PushMode::Drag,
                         ..
-                    } => "drag",
-                    Action::Push { .. } => "push",
+                    }) => "drag",
+                    Action::Push(_) => "push",
                     _ => "translate",
                 };
                 sets.entry((scene.end_effector.name.clone(), kind.to_string()))
