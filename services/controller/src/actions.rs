@@ -5,8 +5,8 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use shared_types::{
-    action_flags, ActionCommand, ActionKind, ActionOutcome, ActionStatus, EndReason, Frame,
-    RobotState, Twist, UnknownCode,
+    ActionKind, ActionOrder, ActionOutcome, ActionSpec, ActionStatus, EndReason, Frame, PushMode,
+    PushParams, RobotState, Twist, YawMode,
 };
 
 use crate::filter::WrenchFilter;
@@ -69,8 +69,7 @@ struct Window {
 /// One action in progress.
 #[derive(Debug, Clone)]
 pub struct ActionRunner {
-    command: ActionCommand,
-    kind: ActionKind,
+    order: ActionOrder,
     start: Option<Start>,
     lost_since_ns: Option<u64>,
     confirmed: u32,
@@ -119,21 +118,20 @@ pub fn validate_state(state: &RobotState) -> Result<(), &'static str> {
 }
 
 impl ActionRunner {
-    /// Prepare an action; fails on an unknown action code.
-    pub fn new(command: ActionCommand) -> Result<Self, UnknownCode> {
-        Ok(Self {
-            kind: ActionKind::try_from(command.kind)?,
-            command,
+    /// Prepare an action.
+    pub fn new(order: ActionOrder) -> Self {
+        Self {
+            order,
             start: None,
             lost_since_ns: None,
             confirmed: 0,
-            window: (command.params.calibration_time > 0.0).then(Window::default),
+            window: (calibration_time(&order.action) > 0.0).then(Window::default),
             calibration: None,
-            filter: WrenchFilter::new(command.params.wrench_filter_hz),
+            filter: WrenchFilter::new(order.wrench_filter_hz),
             max_force: 0.0,
             max_torque_z: 0.0,
             travelled: 0.0,
-        })
+        }
     }
 
     /// The sensor offsets measured by this action's calibration, once (to be subtracted from
@@ -152,19 +150,22 @@ impl ActionRunner {
     /// still (a translate keeps pressing on the support). Returns the twist while the window
     /// lasts, None once it is over.
     fn calibrate(&mut self, state: &RobotState, elapsed: f64) -> Option<Twist> {
-        let p = self.command.params;
+        let press = match self.order.action {
+            ActionSpec::Translate(t) => Some(t),
+            _ => None,
+        };
         let window = self.window.as_mut()?;
         let w = &state.wrench;
         let values = w.components();
-        if elapsed < p.calibration_time {
+        if elapsed < calibration_time(&self.order.action) {
             for (sum, v) in window.sum.iter_mut().zip(values) {
                 *sum += v;
             }
             window.samples += 1;
             let mut twist = Twist::default();
-            if self.kind == ActionKind::Translate {
+            if let Some(t) = press {
                 twist.linear[2] =
-                    admittance(w.force[2], p.support_force, p.support_damping, p.speed);
+                    admittance(w.force[2], t.support_force, t.support_damping, t.speed);
             }
             return Some(twist);
         }
@@ -172,7 +173,7 @@ impl ActionRunner {
         if window.samples > 0 {
             let n = window.samples as f64;
             let mut offsets = window.sum.map(|s| s / n);
-            if self.kind == ActionKind::Translate {
+            if press.is_some() {
                 // On the support only the torque about z is known to be zero: the support
                 // pushes up and rubs, so the forces stay as measured.
                 offsets = [0.0, 0.0, 0.0, 0.0, 0.0, offsets[5]];
@@ -184,12 +185,12 @@ impl ActionRunner {
 
     /// The action's kind.
     pub fn kind(&self) -> ActionKind {
-        self.kind
+        self.order.action.kind()
     }
 
     /// The action's sequence number.
     pub fn seq(&self) -> u64 {
-        self.command.seq
+        self.order.seq
     }
 
     /// A report on this action at `state_seq`.
@@ -200,7 +201,7 @@ impl ActionRunner {
         reason: EndReason,
     ) -> ActionStatus {
         ActionStatus {
-            action_seq: self.command.seq,
+            action_seq: self.order.seq,
             state_seq,
             outcome: outcome as u32,
             reason: reason as u32,
@@ -233,112 +234,136 @@ impl ActionRunner {
         let moved = position - start.position;
         self.travelled = (moved.x * moved.x + moved.y * moved.y).sqrt();
         let elapsed = state.stamp_ns.saturating_sub(start.stamp_ns) as f64 * 1e-9;
-        let p = self.command.params;
-        if self.kind != ActionKind::Idle && elapsed >= p.timeout {
+        if self
+            .order
+            .action
+            .timeout()
+            .is_some_and(|timeout| elapsed >= timeout)
+        {
             return Step::End(ActionOutcome::Failed, EndReason::Timeout);
         }
-
-        if matches!(self.kind, ActionKind::Reach | ActionKind::Translate) {
-            if let Some(twist) = self.calibrate(state, elapsed) {
-                return Step::Move(twist);
-            }
+        if let Some(twist) = self.calibrate(state, elapsed) {
+            return Step::Move(twist);
         }
         let mut twist = Twist::default();
-        match self.kind {
-            ActionKind::Idle => {}
-            ActionKind::Reach => {
-                if self.confirm(force.z >= p.end_force) {
+        match self.order.action {
+            ActionSpec::Idle => {}
+            ActionSpec::Reach(r) => {
+                if self.confirm(force.z >= r.contact_force) {
                     return Step::End(ActionOutcome::Done, EndReason::SupportContact);
                 }
-                twist.linear[2] = -p.speed;
+                twist.linear[2] = -r.speed;
             }
-            ActionKind::Translate => {
-                if self.confirm(-force.y >= p.end_force) {
+            ActionSpec::Translate(t) => {
+                if self.confirm(-force.y >= t.contact_force) {
                     return Step::End(ActionOutcome::Done, EndReason::ObjectContact);
                 }
-                let moving_for = elapsed - p.calibration_time.max(0.0);
-                twist.linear[1] = p.speed * (moving_for / TRANSLATE_RAMP_S).clamp(0.0, 1.0);
-                twist.linear[2] = admittance(force.z, p.support_force, p.support_damping, p.speed);
+                let moving_for = elapsed - t.calibrate.max(0.0);
+                twist.linear[1] = t.speed * (moving_for / TRANSLATE_RAMP_S).clamp(0.0, 1.0);
+                twist.linear[2] = admittance(force.z, t.support_force, t.support_damping, t.speed);
             }
-            ActionKind::Push => {
+            ActionSpec::Push(p) => {
                 if moved.dot(&start.push_direction) >= p.distance {
                     return Step::End(ActionOutcome::Done, EndReason::DistanceReached);
                 }
-                let flags = self.command.flags;
-                let dragging = flags & action_flags::DRAG != 0;
-                // A push feels the object against its face; a drag feels it under the tool.
-                let contact = if dragging { force.z } else { -force.y };
-                // lost_force 0: the objects are too light to be felt, so loss is not judged.
-                if p.lost_force > 0.0 && contact < p.lost_force {
-                    let since = *self.lost_since_ns.get_or_insert(state.stamp_ns);
-                    if (state.stamp_ns - since) as f64 * 1e-9 >= p.lost_time {
-                        return Step::End(ActionOutcome::Failed, EndReason::ContactLost);
-                    }
-                } else {
-                    self.lost_since_ns = None;
+                if self.contact_lost(&p, state.stamp_ns, &force) {
+                    return Step::End(ActionOutcome::Failed, EndReason::ContactLost);
                 }
-                if dragging {
-                    twist.linear[1] = p.speed;
-                } else {
-                    // The contact's lever arm about the tool centre, |tau_z / F_y|: what the
-                    // torque says about the offset, independent of how hard the object resists.
-                    let lever = torque_z / (-force.y).max(p.lost_force).max(LEVER_FORCE_FLOOR);
-                    let aligning = flags & action_flags::ALIGN != 0;
-                    let speed_limit = if aligning {
-                        regulated_push_speed(p.speed, lever, p.regulation_lever)
-                    } else {
-                        p.speed
-                    };
-                    twist.linear[1] =
-                        admittance(force.y, -p.push_force, p.push_damping, speed_limit);
-                    if aligning {
-                        let band = p.align_deadband * (-force.y).max(0.0);
-                        twist.linear[0] =
-                            alignment(torque_z, p.align_gain, band, p.align_speed_limit);
-                    }
-                }
-                if flags & action_flags::OSCILLATE != 0 {
-                    twist.angular[2] = oscillation(p.yaw_amplitude, p.yaw_frequency, elapsed);
-                } else if flags & action_flags::YAW_FEEDBACK != 0 {
-                    twist.angular[2] = yaw_feedback(torque_z, p.yaw_gain, p.yaw_amplitude);
-                }
-                twist.linear[2] = admittance(force.z, p.support_force, p.support_damping, p.speed);
+                twist = push_twist(&p, &force, torque_z, elapsed);
             }
-            ActionKind::Raise => {
-                if position.z - start.position.z >= p.distance {
+            ActionSpec::Raise(r) => {
+                if position.z - start.position.z >= r.height {
                     return Step::End(ActionOutcome::Done, EndReason::HeightReached);
                 }
-                twist.linear[2] = p.speed;
+                twist.linear[2] = r.speed;
             }
-            ActionKind::Reorient => {
+            ActionSpec::Reorient(r) => {
                 let turned = wrap_angle(yaw_of(&rotation) - start.yaw);
-                if turned.abs() >= p.distance.abs() {
+                if turned.abs() >= r.angle.abs() {
                     return Step::End(ActionOutcome::Done, EndReason::AngleReached);
                 }
-                twist.angular[2] = p.speed.copysign(p.distance);
+                twist.angular[2] = r.rate.copysign(r.angle);
             }
-            ActionKind::Disconnect => {
+            ActionSpec::Disconnect(d) => {
                 let risen = position.z - start.position.z;
-                let released = force.norm() < p.end_force;
-                if risen >= p.distance && released {
+                let released = force.norm() < d.release_force;
+                if risen >= d.height && released {
                     return Step::End(ActionOutcome::Done, EndReason::ContactReleased);
                 }
                 // Back away from the object while still touching it, so the tool does not
                 // rub up its face; rise throughout.
                 if !released {
-                    twist.linear[1] = -p.speed;
+                    twist.linear[1] = -d.speed;
                 }
-                twist.linear[2] = p.speed;
+                twist.linear[2] = d.speed;
             }
         }
         Step::Move(twist)
     }
+
+    /// Whether object contact has stayed below the push's `lost_force` for its `lost_time`.
+    fn contact_lost(&mut self, p: &PushParams, stamp_ns: u64, force: &Vector3<f64>) -> bool {
+        // A push feels the object against its face; a drag feels it under the tool.
+        let contact = match p.mode {
+            PushMode::Push => -force.y,
+            PushMode::Drag => force.z,
+        };
+        // lost_force 0: the objects are too light to be felt, so loss is not judged.
+        if p.lost_force > 0.0 && contact < p.lost_force {
+            let since = *self.lost_since_ns.get_or_insert(stamp_ns);
+            (stamp_ns - since) as f64 * 1e-9 >= p.lost_time
+        } else {
+            self.lost_since_ns = None;
+            false
+        }
+    }
+}
+
+/// The seconds of sensor calibration an action starts with (0: none).
+fn calibration_time(action: &ActionSpec) -> f64 {
+    match action {
+        ActionSpec::Reach(r) => r.calibrate,
+        ActionSpec::Translate(t) => t.calibrate,
+        _ => 0.0,
+    }
+}
+
+/// The twist of a push (or drag) in contact, `elapsed` s after it started.
+fn push_twist(p: &PushParams, force: &Vector3<f64>, torque_z: f64, elapsed: f64) -> Twist {
+    let mut twist = Twist::default();
+    match p.mode {
+        PushMode::Drag => twist.linear[1] = p.max_speed,
+        PushMode::Push => {
+            // The contact's lever arm about the tool centre, |tau_z / F_y|: what the torque
+            // says about the offset, independent of how hard the object resists.
+            let lever = torque_z / (-force.y).max(p.lost_force).max(LEVER_FORCE_FLOOR);
+            let speed_limit = if p.align {
+                regulated_push_speed(p.max_speed, lever, p.regulation_lever)
+            } else {
+                p.max_speed
+            };
+            twist.linear[1] = admittance(force.y, -p.push_force, p.push_damping, speed_limit);
+            if p.align {
+                let band = p.align_deadband * (-force.y).max(0.0);
+                twist.linear[0] = alignment(torque_z, p.align_gain, band, p.align_speed_limit);
+            }
+        }
+    }
+    twist.angular[2] = match p.yaw {
+        YawMode::None => 0.0,
+        YawMode::Oscillate => oscillation(p.yaw_amplitude, p.yaw_frequency, elapsed),
+        YawMode::Torque => yaw_feedback(torque_z, p.yaw_gain, p.yaw_amplitude),
+    };
+    twist.linear[2] = admittance(force.z, p.support_force, p.support_damping, p.max_speed);
+    twist
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared_types::ActionParams;
+    use shared_types::{
+        DisconnectParams, RaiseParams, ReachParams, ReorientParams, TranslateParams,
+    };
 
     fn state(seq: u64, position: [f64; 3], force: [f64; 3], torque_z: f64) -> RobotState {
         let mut s = RobotState {
@@ -353,46 +378,66 @@ mod tests {
         s
     }
 
-    fn runner(kind: ActionKind, params: ActionParams, flags: u32) -> ActionRunner {
-        ActionRunner::new(ActionCommand {
+    fn order(action: ActionSpec, wrench_filter_hz: f64) -> ActionOrder {
+        ActionOrder {
             seq: 1,
-            kind: kind as u32,
-            flags,
-            params,
-        })
-        .unwrap()
+            action,
+            wrench_filter_hz,
+        }
     }
 
-    fn params() -> ActionParams {
-        ActionParams {
+    fn runner(action: ActionSpec) -> ActionRunner {
+        ActionRunner::new(order(action, 0.0))
+    }
+
+    fn reach() -> ReachParams {
+        ReachParams {
             speed: 0.02,
-            end_force: 2.0,
+            contact_force: 2.0,
+            calibrate: 0.0,
+            timeout: 10.0,
+        }
+    }
+
+    fn translate() -> TranslateParams {
+        TranslateParams {
+            speed: 0.02,
+            contact_force: 2.0,
+            support_force: 2.0,
+            support_damping: 400.0,
+            calibrate: 0.0,
+            timeout: 10.0,
+        }
+    }
+
+    /// A push without alignment or yaw motion.
+    fn push() -> PushParams {
+        PushParams {
             distance: 0.1,
             push_force: 15.0,
             push_damping: 200.0,
+            max_speed: 0.02,
+            align: false,
+            align_gain: 0.2,
+            align_deadband: 0.0,
+            regulation_lever: 0.0,
+            align_speed_limit: 0.05,
             support_force: 2.0,
             support_damping: 400.0,
-            align_gain: 0.2,
-            align_speed_limit: 0.05,
             lost_force: 1.0,
             lost_time: 0.5,
-            regulation_lever: 0.0,
-            align_deadband: 0.0,
+            mode: PushMode::Push,
+            yaw: YawMode::None,
             yaw_amplitude: 0.2,
             yaw_frequency: 1.0 / std::f64::consts::TAU,
             yaw_gain: 2.0,
-            calibration_time: 0.0,
             timeout: 10.0,
-            wrench_filter_hz: 0.0,
         }
     }
 
     #[test]
     fn filtered_reach_ignores_a_short_spike_but_not_lasting_contact() {
-        let filtered = ActionParams {
-            wrench_filter_hz: 20.0,
-            ..params()
-        };
+        let filtered = || ActionRunner::new(order(ActionSpec::Reach(reach()), 20.0));
         let spike = |r: &mut ActionRunner| {
             r.step(&state(0, [0.0; 3], [0.0; 3], 0.0));
             (1..=5)
@@ -400,10 +445,10 @@ mod tests {
                 .any(|s| matches!(s, Step::End(..)))
         };
         // Five 1 ms samples of 5 N: a noise burst to a filtered reach, contact to a raw one.
-        assert!(!spike(&mut runner(ActionKind::Reach, filtered, 0)));
-        assert!(spike(&mut runner(ActionKind::Reach, params(), 0)));
+        assert!(!spike(&mut filtered()));
+        assert!(spike(&mut runner(ActionSpec::Reach(reach()))));
         // Contact that lasts ends the filtered reach too, within a few time constants.
-        let mut r = runner(ActionKind::Reach, filtered, 0);
+        let mut r = filtered();
         r.step(&state(0, [0.0; 3], [0.0; 3], 0.0));
         let ended = (1..=100).find(|ms| {
             matches!(
@@ -416,7 +461,7 @@ mod tests {
 
     #[test]
     fn reach_descends_until_support_force() {
-        let mut r = runner(ActionKind::Reach, params(), 0);
+        let mut r = runner(ActionSpec::Reach(reach()));
         let Step::Move(t) = r.step(&state(0, [0.0; 3], [0.0; 3], 0.0)) else {
             panic!()
         };
@@ -446,7 +491,7 @@ mod tests {
 
     #[test]
     fn translate_ends_on_object_contact() {
-        let mut r = runner(ActionKind::Translate, params(), 0);
+        let mut r = runner(ActionSpec::Translate(translate()));
         // The speed ramps up over TRANSLATE_RAMP_S (0.5 s), so that the tool's inertia does
         // not read as contact.
         for (ms, speed) in [(0, 0.0), (250, 0.01), (600, 0.02)] {
@@ -469,8 +514,11 @@ mod tests {
 
     #[test]
     fn push_aligns_only_when_asked_and_ends_at_distance() {
-        let mut aligned = runner(ActionKind::Push, params(), action_flags::ALIGN);
-        let mut blind = runner(ActionKind::Push, params(), 0);
+        let mut aligned = runner(ActionSpec::Push(PushParams {
+            align: true,
+            ..push()
+        }));
+        let mut blind = runner(ActionSpec::Push(push()));
         let s = state(0, [0.0; 3], [0.0, -10.0, 2.0], -0.5);
         let Step::Move(a) = aligned.step(&s) else {
             panic!()
@@ -489,7 +537,7 @@ mod tests {
 
     #[test]
     fn push_distance_is_measured_along_the_initial_push_direction() {
-        let mut r = runner(ActionKind::Push, params(), 0);
+        let mut r = runner(ActionSpec::Push(push()));
         r.step(&state(0, [0.0; 3], [0.0, -10.0, 2.0], 0.0));
         // Sideways motion does not count.
         assert!(matches!(
@@ -500,7 +548,7 @@ mod tests {
 
     #[test]
     fn push_fails_when_contact_stays_lost() {
-        let mut r = runner(ActionKind::Push, params(), 0);
+        let mut r = runner(ActionSpec::Push(push()));
         r.step(&state(0, [0.0; 3], [0.0, -10.0, 2.0], 0.0));
         assert!(matches!(
             r.step(&state(100, [0.0; 3], [0.0, -0.2, 2.0], 0.0)),
@@ -518,7 +566,12 @@ mod tests {
 
     #[test]
     fn disconnect_needs_height_and_release() {
-        let mut r = runner(ActionKind::Disconnect, params(), 0);
+        let mut r = runner(ActionSpec::Disconnect(DisconnectParams {
+            speed: 0.02,
+            height: 0.1,
+            release_force: 2.0,
+            timeout: 10.0,
+        }));
         r.step(&state(0, [0.0; 3], [0.0, -5.0, 2.0], 0.0));
         assert!(matches!(
             r.step(&state(1, [0.0, 0.0, 0.2], [0.0, -5.0, 0.0], 0.0)),
@@ -536,9 +589,11 @@ mod tests {
 
     #[test]
     fn drag_advances_at_speed_and_holds_the_pressing_force() {
-        let mut p = params();
-        p.support_force = 5.0;
-        let mut r = runner(ActionKind::Push, p, action_flags::DRAG);
+        let mut r = runner(ActionSpec::Push(PushParams {
+            support_force: 5.0,
+            mode: PushMode::Drag,
+            ..push()
+        }));
         // Pressing 3 N on top of the object: keep advancing, press harder.
         let Step::Move(t) = r.step(&state(0, [0.0; 3], [0.0, 2.0, 3.0], 0.0)) else {
             panic!()
@@ -556,14 +611,20 @@ mod tests {
     #[test]
     fn push_oscillates_open_loop_or_turns_by_torque() {
         let s0 = state(0, [0.0; 3], [0.0, -5.0, 2.0], -0.1);
-        let mut open = runner(ActionKind::Push, params(), action_flags::OSCILLATE);
+        let mut open = runner(ActionSpec::Push(PushParams {
+            yaw: YawMode::Oscillate,
+            ..push()
+        }));
         open.step(&s0);
         let quarter = (std::f64::consts::FRAC_PI_2 * 1000.0) as u64;
         let Step::Move(t) = open.step(&state(quarter, [0.0; 3], [0.0, -5.0, 2.0], -0.1)) else {
             panic!()
         };
         assert!((t.angular[2] - 0.2).abs() < 1e-3, "{:?}", t.angular);
-        let mut closed = runner(ActionKind::Push, params(), action_flags::YAW_FEEDBACK);
+        let mut closed = runner(ActionSpec::Push(PushParams {
+            yaw: YawMode::Torque,
+            ..push()
+        }));
         let Step::Move(t) = closed.step(&s0) else {
             panic!()
         };
@@ -572,9 +633,11 @@ mod tests {
 
     #[test]
     fn raise_ends_at_height() {
-        let mut p = params();
-        p.distance = 0.05;
-        let mut r = runner(ActionKind::Raise, p, 0);
+        let mut r = runner(ActionSpec::Raise(RaiseParams {
+            speed: 0.02,
+            height: 0.05,
+            timeout: 10.0,
+        }));
         let Step::Move(t) = r.step(&state(0, [0.0; 3], [0.0, -5.0, 3.0], 0.0)) else {
             panic!()
         };
@@ -587,10 +650,11 @@ mod tests {
 
     #[test]
     fn reorient_turns_by_the_angle_in_its_direction() {
-        let mut p = params();
-        p.speed = 0.2;
-        p.distance = -0.5;
-        let mut r = runner(ActionKind::Reorient, p, 0);
+        let mut r = runner(ActionSpec::Reorient(ReorientParams {
+            rate: 0.2,
+            angle: -0.5,
+            timeout: 10.0,
+        }));
         let Step::Move(t) = r.step(&state(0, [0.0; 3], [0.0; 3], 0.0)) else {
             panic!()
         };
@@ -606,9 +670,10 @@ mod tests {
 
     #[test]
     fn reach_calibrates_all_offsets_in_free_air_before_descending() {
-        let mut p = params();
-        p.calibration_time = 0.1;
-        let mut r = runner(ActionKind::Reach, p, 0);
+        let mut r = runner(ActionSpec::Reach(ReachParams {
+            calibrate: 0.1,
+            ..reach()
+        }));
         let biased = |seq| {
             let mut s = state(seq, [0.0; 3], [0.3, -0.2, 1.0], 0.05);
             s.wrench.torque[0] = 0.01;
@@ -636,9 +701,10 @@ mod tests {
 
     #[test]
     fn translate_zeroes_only_the_torque_about_z_on_the_support() {
-        let mut p = params();
-        p.calibration_time = 0.05;
-        let mut r = runner(ActionKind::Translate, p, 0);
+        let mut r = runner(ActionSpec::Translate(TranslateParams {
+            calibrate: 0.05,
+            ..translate()
+        }));
         for seq in 0..50 {
             let Step::Move(t) = r.step(&state(seq, [0.0; 3], [0.2, 0.4, 2.0], 0.03)) else {
                 panic!()
@@ -653,22 +719,12 @@ mod tests {
 
     #[test]
     fn timeout_fails_the_action() {
-        let mut r = runner(ActionKind::Reach, params(), 0);
+        let mut r = runner(ActionSpec::Reach(reach()));
         r.step(&state(0, [0.0; 3], [0.0; 3], 0.0));
         assert_eq!(
             r.step(&state(10_000, [0.0; 3], [0.0; 3], 0.0)),
             Step::End(ActionOutcome::Failed, EndReason::Timeout)
         );
-    }
-
-    #[test]
-    fn unknown_action_code_is_an_error() {
-        let e = ActionRunner::new(ActionCommand {
-            kind: 77,
-            ..Default::default()
-        })
-        .unwrap_err();
-        assert_eq!(e.to_string(), "unknown action code 77");
     }
 
     #[test]

@@ -16,8 +16,8 @@ use runtime::wait::{await_message, plan_for_next_cycle, Receive, WaitSettings, W
 use runtime::{signals, ClockMode};
 use shared_types::schema::ResolvedTask;
 use shared_types::{
-    command_flags, status, ActionCommand, ActionOutcome, ActionStatus, EndReason, Frame,
-    RobotState, Topics, Twist, TwistCommand,
+    command_flags, status, ActionCommand, ActionOrder, ActionOutcome, ActionStatus, EndReason,
+    Frame, RobotState, Topics, Twist, TwistCommand,
 };
 
 use crate::actions::{validate_state, ActionRunner, Step};
@@ -103,10 +103,11 @@ impl Controller {
     fn take_action(&mut self, state_seq: u64) -> Result<bool> {
         let mut took = false;
         while let Some(command) = self.ports.actions.next()? {
-            let runner = match ActionRunner::new(command) {
-                Ok(runner) => runner,
+            let order = match ActionOrder::try_from(command) {
+                Ok(order) => order,
                 Err(e) => bail!("action {}: {e}", command.seq),
             };
+            let runner = ActionRunner::new(order);
             tracing::debug!(
                 seq = command.seq,
                 kind = runner.kind().name(),
