@@ -22,7 +22,7 @@ use runtime::timing::CycleTiming;
 use runtime::wait::{WaitSettings, WaitStrategy, DEFAULT_POLL_OFFSET_US, DEFAULT_SPIN_US};
 use runtime::{signals, ClockMode};
 use shared_types::schema::{default_task, load_task_file, ResolvedTask};
-use shared_types::{ActionCommand, ActionKind, ActionOutcome, Topics};
+use shared_types::{ActionOrder, ActionOutcome, Topics};
 
 use crate::launch::{fresh_instance, own_executable, run_dir, LaunchSpec, Services};
 use crate::run::{run, RunOptions};
@@ -363,11 +363,7 @@ fn run_stack(
     let mut next = 1usize;
     let mut holding = false;
     let limit = Instant::now() + STARTUP + PERIOD * args.cycles as u32 * 2;
-    let hold = |seq: u64| ActionCommand {
-        seq,
-        kind: ActionKind::Idle as u32,
-        ..Default::default()
-    };
+    let hold = |seq: u64| ActionOrder::idle(seq).command();
     loop {
         if signals::stop_requested() {
             bail!("interrupted");

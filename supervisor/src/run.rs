@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use runtime::ipc::{Inbox, Outbox, TopicKind};
 use runtime::{signals, ClockMode};
 use shared_types::schema::ResolvedTask;
-use shared_types::{ActionCommand, ActionKind, ActionOutcome, ActionStatus, EndReason, Topics};
+use shared_types::{ActionCommand, ActionOrder, ActionOutcome, ActionStatus, EndReason, Topics};
 
 use crate::health::{Fault, Limits, Watch};
 use crate::launch::{fresh_instance, own_executable, run_dir, LaunchSpec, Services};
@@ -369,11 +369,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     // controller is told to hold still first.
     let frozen = options.clock == ClockMode::Lockstep && failure.is_none();
     if !frozen {
-        let _ = actions.send(ActionCommand {
-            seq: sequence.len() as u64 + 1,
-            kind: ActionKind::Idle as u32,
-            ..Default::default()
-        });
+        let _ = actions.send(ActionOrder::idle(sequence.len() as u64 + 1).command());
     }
     reporter.finish();
     watch.poll()?;
