@@ -20,14 +20,24 @@ pub struct RtRequest {
     pub hold_dma_latency: bool,
 }
 
+/// SCHED_FIFO priority of an emulated robot controller (`krc-sim`): the real KRC is a machine
+/// of its own, so its emulation outranks everything of the stack.
+pub const KRC_PRIORITY: i32 = 90;
+/// SCHED_FIFO priority of the plant, simulated or the FRI driver: it is the clock.
+pub const PLANT_PRIORITY: i32 = 80;
+/// SCHED_FIFO priority of the controller, which answers the plant.
+pub const CONTROLLER_PRIORITY: i32 = 70;
+/// SCHED_FIFO priority of any other real-time role.
+pub const OTHER_PRIORITY: i32 = 60;
+
 /// SCHED_FIFO priority of each real-time role. The plant is the clock and outranks the
 /// controller, which answers it; a FRI link's emulated robot outranks both.
 pub fn priority_for(role: &str) -> i32 {
     match role {
-        "krc-sim" => 90,
-        "plant" | "fri-driver" => 80,
-        "controller" => 70,
-        _ => 60,
+        "krc-sim" => KRC_PRIORITY,
+        "plant" | "fri-driver" => PLANT_PRIORITY,
+        "controller" => CONTROLLER_PRIORITY,
+        _ => OTHER_PRIORITY,
     }
 }
 

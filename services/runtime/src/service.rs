@@ -1,6 +1,8 @@
 //! The command line every service process accepts, and the start-up steps they share.
 
-use std::path::PathBuf;
+use std::collections::BTreeSet;
+use std::fmt::{Debug, Display};
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
@@ -53,6 +55,40 @@ pub struct ServiceArgs {
 }
 
 impl ServiceArgs {
+    /// The arguments for `instance`, `task` and `clock`, every other one at its default.
+    pub fn new(instance: &str, task: &Path, clock: ClockMode) -> Self {
+        Self {
+            instance: instance.to_string(),
+            task: task.to_path_buf(),
+            clock,
+            parent_pid: None,
+            cpu: None,
+            rt_priority: 0,
+            wait_strategy: WaitSettings::default().strategy,
+            spin_us: crate::wait::DEFAULT_SPIN_US,
+            poll_offset_us: crate::wait::DEFAULT_POLL_OFFSET_US,
+            keep_idle_states: false,
+            rt_report: None,
+        }
+    }
+
+    /// The command line these arguments are parsed from.
+    pub fn to_args(&self) -> Vec<String> {
+        CommandLine::default()
+            .value("instance", &self.instance)
+            .value("task", self.task.display())
+            .value("clock", self.clock.name())
+            .option("parent-pid", self.parent_pid)
+            .option("cpu", self.cpu)
+            .value("rt-priority", self.rt_priority)
+            .value("wait-strategy", self.wait_strategy)
+            .value("spin-us", self.spin_us)
+            .value("poll-offset-us", self.poll_offset_us)
+            .flag("keep-idle-states", self.keep_idle_states)
+            .option("rt-report", self.rt_report.as_ref().map(|p| p.display()))
+            .into_args()
+    }
+
     /// The wait settings these arguments give.
     pub fn wait_settings(&self) -> WaitSettings {
         WaitSettings {
@@ -62,6 +98,110 @@ impl ServiceArgs {
         }
     }
 }
+
+/// A process's command line written from the argument struct it parses (the `to_args` of each
+/// process's arguments), so that the launcher and the process cannot disagree on a flag. Every
+/// flag is written `--name=value`: no value is taken for a flag, whatever its first character.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct CommandLine(Vec<String>);
+
+impl CommandLine {
+    /// `--name=value`.
+    pub fn value(mut self, name: &str, value: impl Display) -> Self {
+        self.0.push(format!("--{name}={value}"));
+        self
+    }
+
+    /// `--name=value` when there is a value; nothing (the default) otherwise.
+    pub fn option(self, name: &str, value: Option<impl Display>) -> Self {
+        match value {
+            Some(value) => self.value(name, value),
+            None => self,
+        }
+    }
+
+    /// `--name` when set; nothing otherwise.
+    pub fn flag(mut self, name: &str, set: bool) -> Self {
+        if set {
+            self.0.push(format!("--{name}"));
+        }
+        self
+    }
+
+    /// `--name=value` for a `clap::ValueEnum`, by the name clap parses. (A variant clap skips
+    /// has no name and is left out: the round-trip check of the struct then fails.)
+    pub fn choice(self, name: &str, value: impl clap::ValueEnum) -> Self {
+        match value.to_possible_value() {
+            Some(possible) => self.value(name, possible.get_name()),
+            None => self,
+        }
+    }
+
+    /// The arguments of a flattened struct.
+    pub fn with(mut self, args: Vec<String>) -> Self {
+        self.0.extend(args);
+        self
+    }
+
+    /// The arguments, without the program name.
+    pub fn into_args(self) -> Vec<String> {
+        self.0
+    }
+}
+
+/// Checks a `to_args` against the parser it writes for: every sample parses back to itself
+/// (compared through `Debug`, which shows every field and floats exactly), and every flag of
+/// `P` is written for at least one sample, so that a flag added later and left out of
+/// `to_args` fails the check. Give samples whose values differ from the defaults.
+pub fn check_round_trip<P>(samples: &[P], to_args: impl Fn(&P) -> Vec<String>) -> Result<(), String>
+where
+    P: clap::Parser + Debug,
+{
+    let command = P::command();
+    let mut unwritten: BTreeSet<String> = command
+        .get_arguments()
+        .filter_map(|arg| arg.get_long())
+        .filter(|long| !matches!(*long, "help" | "version"))
+        .map(String::from)
+        .collect();
+    for sample in samples {
+        let args = to_args(sample);
+        let line = std::iter::once(command.get_name().to_string()).chain(args.iter().cloned());
+        let parsed =
+            P::try_parse_from(line).map_err(|e| format!("{args:?} does not parse: {e}"))?;
+        let (parsed, sample) = (format!("{parsed:?}"), format!("{sample:?}"));
+        if parsed != sample {
+            return Err(format!(
+                "{args:?} parses to\n{parsed}\ninstead of\n{sample}"
+            ));
+        }
+        for arg in &args {
+            if let Some(flag) = arg.strip_prefix("--") {
+                unwritten.remove(flag.split('=').next().unwrap_or(flag));
+            }
+        }
+    }
+    match unwritten.is_empty() {
+        true => Ok(()),
+        false => Err(format!("flags no sample writes: {unwritten:?}")),
+    }
+}
+
+/// Every service flag with a value other than its default: the service part of the samples
+/// that the processes' round-trip tests ([`check_round_trip`]) give.
+pub const EVERY_SERVICE_FLAG: [&str; 11] = [
+    "--instance=-odd name",
+    "--task=/tmp/a task.toml",
+    "--clock=realtime",
+    "--parent-pid=42",
+    "--cpu=3",
+    "--rt-priority=71",
+    "--wait-strategy=spin-event",
+    "--spin-us=17",
+    "--poll-offset-us=230",
+    "--keep-idle-states",
+    "--rt-report=/tmp/rt.txt",
+];
 
 /// A service after its common start-up.
 pub struct Started {
@@ -107,5 +247,69 @@ pub fn exit_code(result: Result<()>) -> std::process::ExitCode {
             eprintln!("error: {e:#}");
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    /// The service arguments as a process of their own parses them.
+    #[derive(Debug, Parser)]
+    struct Service {
+        #[command(flatten)]
+        args: ServiceArgs,
+    }
+
+    fn parse(line: &[&str]) -> Service {
+        Service::try_parse_from(std::iter::once("service").chain(line.iter().copied()))
+            .unwrap_or_else(|e| panic!("{line:?}: {e}"))
+    }
+
+    #[test]
+    fn service_arguments_survive_their_command_line() {
+        let every_flag = parse(&EVERY_SERVICE_FLAG);
+        let fewest = parse(&["--instance=i", "--task=t.toml"]);
+        check_round_trip(&[every_flag, fewest], |s| s.args.to_args()).unwrap();
+    }
+
+    #[test]
+    fn new_gives_the_parser_s_defaults() {
+        let parsed = parse(&["--instance=i", "--task=t.toml", "--clock=realtime"]).args;
+        let built = ServiceArgs::new("i", Path::new("t.toml"), ClockMode::Realtime);
+        assert_eq!(format!("{built:?}"), format!("{parsed:?}"));
+    }
+
+    #[test]
+    fn a_flag_left_out_fails_the_check() {
+        let sample = parse(&["--instance=i", "--task=t.toml", "--cpu=3"]);
+        let without_cpu = |s: &Service| {
+            let mut args = s.args.to_args();
+            args.retain(|a| !a.starts_with("--cpu"));
+            args
+        };
+        assert!(check_round_trip(&[sample], without_cpu).is_err());
+        let default_cpu = parse(&["--instance=i", "--task=t.toml"]);
+        let error = check_round_trip(&[default_cpu], without_cpu).unwrap_err();
+        assert!(error.contains("cpu"), "{error}");
+    }
+
+    #[test]
+    fn command_lines_write_values_that_look_like_flags() {
+        let line = CommandLine::default()
+            .value("x", -1.5)
+            .option("y", None::<u8>)
+            .option("z", Some("a b"))
+            .flag("f", true)
+            .flag("g", false)
+            .choice("c", ClockChoice::Lock)
+            .into_args();
+        assert_eq!(line, ["--x=-1.5", "--z=a b", "--f", "--c=lock"]);
+    }
+
+    #[derive(Debug, Clone, Copy, clap::ValueEnum)]
+    enum ClockChoice {
+        Lock,
     }
 }
