@@ -92,6 +92,16 @@ pub struct MountingArgs {
 }
 
 impl MountingArgs {
+    /// The command line these options are parsed from.
+    pub fn to_args(&self) -> Vec<String> {
+        runtime::service::CommandLine::default()
+            .value("base-position", self.base_position)
+            .value("base-yaw-deg", self.base_yaw_deg)
+            .value("tool-offset", self.tool_offset)
+            .value("tool-rpy-deg", self.tool_rpy_deg)
+            .into_args()
+    }
+
     /// The mounting these options describe.
     pub fn mounting(&self) -> Result<Mounting, String> {
         if !self.base_yaw_deg.is_finite() {

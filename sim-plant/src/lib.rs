@@ -32,6 +32,19 @@ pub struct PlantArgs {
     pub deadline_us: u64,
 }
 
+impl PlantArgs {
+    /// The command line these arguments are parsed from.
+    pub fn to_args(&self) -> Vec<String> {
+        runtime::service::CommandLine::default()
+            .with(self.service.to_args())
+            .option("trace", self.trace.as_ref().map(|p| p.display()))
+            .option("timing", self.timing.as_ref().map(|p| p.display()))
+            .option("cycles", self.cycles)
+            .value("deadline-us", self.deadline_us)
+            .into_args()
+    }
+}
+
 /// The plant process: start-up, then the loop until told to stop.
 pub fn main_with(args: PlantArgs) -> Result<()> {
     let started = runtime::service::start("plant", &args.service)?;
@@ -43,4 +56,25 @@ pub fn main_with(args: PlantArgs) -> Result<()> {
     options.command_deadline = std::time::Duration::from_micros(args.deadline_us);
     plant::run(&started.task, &options)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[test]
+    fn plant_arguments_survive_their_command_line() {
+        let own = [
+            "--trace=/tmp/trace.csv",
+            "--timing=/tmp/timing.csv",
+            "--cycles=1234",
+            "--deadline-us=321",
+        ];
+        let line = ["plant"]
+            .into_iter()
+            .chain(runtime::service::EVERY_SERVICE_FLAG);
+        let every_flag = PlantArgs::parse_from(line.chain(own));
+        runtime::service::check_round_trip(&[every_flag], PlantArgs::to_args).unwrap();
+    }
 }

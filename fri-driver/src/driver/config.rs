@@ -185,6 +185,35 @@ pub struct DriverArgs {
     pub link_timeout_ms: f64,
 }
 
+impl DriverArgs {
+    /// The command line these arguments are parsed from.
+    pub fn to_args(&self) -> Vec<String> {
+        runtime::service::CommandLine::default()
+            .with(self.service.to_args())
+            .value("port", self.port)
+            .value("bind", self.bind)
+            .choice("mode", self.mode)
+            .choice("tau-z-source", self.tau_z_source)
+            .choice("krc-wrench-frame", self.krc_wrench_frame)
+            .choice("cart-mirror", self.cart_mirror)
+            .with(self.mounting.to_args())
+            .value("cart-stiffness", self.cart_stiffness)
+            .value("cart-damping", self.cart_damping)
+            .value("max-linear-accel", self.max_linear_accel)
+            .value("max-angular-accel", self.max_angular_accel)
+            .value("joint-speed-scale", self.joint_speed_scale)
+            .value("joint-limit-margin-deg", self.joint_limit_margin_deg)
+            .value("dls-damping", self.dls_damping)
+            .value("pose-gain", self.pose_gain)
+            .value("first-msr-timeout-s", self.first_msr_timeout_s)
+            .value("command-timeout-s", self.command_timeout_s)
+            .value("stop-timeout-s", self.stop_timeout_s)
+            .choice("wait", self.wait)
+            .value("link-timeout-ms", self.link_timeout_ms)
+            .into_args()
+    }
+}
+
 /// Limits on the commanded motion beyond the task's velocity limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotionLimits {
@@ -431,5 +460,45 @@ impl DriverOptions {
             bail!("the task's limits.stale_command_cycles must be at least 1");
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[test]
+    fn driver_arguments_survive_their_command_line() {
+        let own = [
+            "--port=50001",
+            "--bind=192.168.0.7",
+            "--mode=joint",
+            "--tau-z-source=tcp",
+            "--krc-wrench-frame=base",
+            "--cart-mirror=cmd",
+            "--base-position=-0.45,0.1,0.02",
+            "--base-yaw-deg=-12.5",
+            "--tool-offset=0,0.01,0.1",
+            "--tool-rpy-deg=180,0,-90",
+            "--cart-stiffness=1000,1500,2500,100,150,250",
+            "--cart-damping=0.5,0.6,0.7,0.8,0.9,1",
+            "--max-linear-accel=0.75",
+            "--max-angular-accel=1.25",
+            "--joint-speed-scale=0.3",
+            "--joint-limit-margin-deg=4.5",
+            "--dls-damping=0.02",
+            "--pose-gain=1.5",
+            "--first-msr-timeout-s=7",
+            "--command-timeout-s=0.1",
+            "--stop-timeout-s=2.5",
+            "--wait=spin",
+            "--link-timeout-ms=33.3",
+        ];
+        let line = ["fri-driver"]
+            .into_iter()
+            .chain(runtime::service::EVERY_SERVICE_FLAG);
+        let every_flag = DriverArgs::parse_from(line.chain(own));
+        runtime::service::check_round_trip(&[every_flag], DriverArgs::to_args).unwrap();
     }
 }

@@ -178,6 +178,37 @@ pub fn lenient_quality() -> QualityThresholds {
 }
 
 impl KrcSimArgs {
+    /// The command line these arguments are parsed from.
+    pub fn to_args(&self) -> Vec<String> {
+        runtime::service::CommandLine::default()
+            .value("port", self.port)
+            .value("remote", self.remote)
+            .value("local-port", self.local_port)
+            .value("cycle-ms", self.cycle_ms)
+            .option("cycles", self.cycles)
+            .value("strategy", self.strategy)
+            .option("good-cycles", self.good_cycles)
+            .flag("lenient-quality", self.lenient_quality)
+            .option("drop-start", self.drop_start)
+            .option("drop-count", self.drop_count)
+            .option("drop-prob", self.drop_prob)
+            .option("corrupt-prob", self.corrupt_prob)
+            .value("latency-ms", self.latency_ms)
+            .value("jitter-ms", self.jitter_ms)
+            .value("seed", self.seed)
+            .choice("wrench-frame", self.wrench_frame)
+            .option("task", self.task.as_ref().map(|p| p.display()))
+            .option("instance", self.instance.as_ref())
+            .with(self.mounting.to_args())
+            .value("seed-joints", self.seed_joints)
+            .value("poll-us", self.poll_us)
+            .value("rt-priority", self.rt_priority)
+            .option("cpu", self.cpu)
+            .value("clock", self.clock.name())
+            .option("parent-pid", self.parent_pid)
+            .into_args()
+    }
+
     /// The emulator configuration (the start joints are set later for `--task`).
     pub fn krc_config(&self) -> KrcConfig {
         let defaults = KrcConfig::default();

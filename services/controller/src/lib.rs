@@ -20,6 +20,13 @@ pub struct ControllerArgs {
     pub service: ServiceArgs,
 }
 
+impl ControllerArgs {
+    /// The command line these arguments are parsed from.
+    pub fn to_args(&self) -> Vec<String> {
+        self.service.to_args()
+    }
+}
+
 /// The controller process.
 pub fn main_with(args: ControllerArgs) -> Result<()> {
     let started = runtime::service::start("controller", &args.service)?;
@@ -32,4 +39,19 @@ pub fn main_with(args: ControllerArgs) -> Result<()> {
             wait: args.service.wait_settings(),
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[test]
+    fn controller_arguments_survive_their_command_line() {
+        let line = ["controller"]
+            .into_iter()
+            .chain(runtime::service::EVERY_SERVICE_FLAG);
+        let sample = ControllerArgs::parse_from(line);
+        runtime::service::check_round_trip(&[sample], ControllerArgs::to_args).unwrap();
+    }
 }

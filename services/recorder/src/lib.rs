@@ -50,6 +50,18 @@ pub struct RecorderArgs {
     pub cpu: Option<usize>,
 }
 
+impl RecorderArgs {
+    /// The command line these arguments are parsed from.
+    pub fn to_args(&self) -> Vec<String> {
+        runtime::service::CommandLine::default()
+            .value("instance", &self.instance)
+            .value("out", self.out.display())
+            .option("parent-pid", self.parent_pid)
+            .option("cpu", self.cpu)
+            .into_args()
+    }
+}
+
 /// The recorder process: record until SIGINT/SIGTERM or the plant's last state.
 pub fn main_with(args: RecorderArgs) -> Result<()> {
     runtime::logging::init(ROLE);
@@ -90,5 +102,23 @@ pub fn wait_until_ready(instance: &str, timeout: Duration) -> Result<bool> {
             return Ok(false);
         }
         std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[test]
+    fn recorder_arguments_survive_their_command_line() {
+        let sample = RecorderArgs::parse_from([
+            "recorder",
+            "--instance=i",
+            "--out=/tmp/run.mcap",
+            "--parent-pid=9",
+            "--cpu=1",
+        ]);
+        runtime::service::check_round_trip(&[sample], RecorderArgs::to_args).unwrap();
     }
 }
