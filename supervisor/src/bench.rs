@@ -17,15 +17,18 @@ use bench::baseline::{initiator, responder, timer_loop};
 use bench::report::{BenchConfig, BenchReport, LockstepSpeed, Loops, RtInForce};
 use bench::udp::{free_ports, Udp};
 use runtime::ipc::{Inbox, Outbox, TopicKind};
-use runtime::rt::{priority_for, CoreMap, RtRequest};
+use runtime::rt::{CoreMap, RtRequest, CONTROLLER_PRIORITY, PLANT_PRIORITY};
 use runtime::timing::CycleTiming;
 use runtime::wait::{WaitSettings, WaitStrategy, DEFAULT_POLL_OFFSET_US, DEFAULT_SPIN_US};
 use runtime::{signals, ClockMode};
 use shared_types::schema::{default_task, load_task_file, ResolvedTask};
-use shared_types::{ActionCommand, ActionKind, ActionOutcome, Topics};
+use shared_types::Topics;
 
-use crate::launch::{fresh_instance, own_executable, run_dir, LaunchSpec, Services};
+use crate::children::{self, own_pid, with_defaults, Placement};
+use crate::launch::{fresh_instance, own_executable, run_dir, Services};
 use crate::run::{run, RunOptions};
+use crate::sequencer::{Step, Then, Verdict};
+use crate::stack::Stack;
 use crate::terminal::Verbosity;
 
 /// The plant's cycle in every loop of the bench.
@@ -107,16 +110,36 @@ impl BenchArgs {
         }
     }
 
-    /// The strategy flags every loop process gets.
-    fn wait_flags(&self) -> Vec<String> {
-        vec![
-            "--wait-strategy".into(),
-            self.wait.name().into(),
-            "--spin-us".into(),
-            self.spin_us.to_string(),
-            "--poll-offset-us".into(),
-            self.poll_offset_us.to_string(),
-        ]
+    /// The command line these arguments are parsed from.
+    pub fn to_args(&self) -> Vec<String> {
+        runtime::service::CommandLine::default()
+            .value("cycles", self.cycles)
+            .value("wait", self.wait)
+            .value("spin-us", self.spin_us)
+            .value("poll-offset-us", self.poll_offset_us)
+            .value("deadline-us", self.deadline_us)
+            .option("cores", self.cores.as_ref())
+            .value("load", self.load)
+            .option("task", self.task.as_ref().map(|p| p.display()))
+            .option("out", self.out.as_ref().map(|p| p.display()))
+            .flag("json", self.json)
+            .flag("no-lockstep", self.no_lockstep)
+            .option("peer", self.peer.as_ref())
+            .option("cpu", self.cpu)
+            .option("rt-priority", self.rt_priority)
+            .option("timing", self.timing.as_ref().map(|p| p.display()))
+            .option("rt-report", self.rt_report.as_ref().map(|p| p.display()))
+            .option("instance", self.instance.as_ref())
+            .option("ports", self.ports.as_ref())
+            .option("parent-pid", self.parent_pid)
+            .into_args()
+    }
+
+    /// Every loop process waits as these arguments say.
+    fn set_wait(&self, peer: &mut BenchArgs) {
+        peer.wait = self.wait;
+        peer.spin_us = self.spin_us;
+        peer.poll_offset_us = self.poll_offset_us;
     }
 
     /// The command line that repeats this run.
@@ -134,6 +157,31 @@ impl BenchArgs {
         }
         line
     }
+}
+
+/// `supervisor bench` as a command of its own: for the defaults of its arguments.
+#[derive(Debug, clap::Parser)]
+#[command(name = "bench")]
+struct Bench {
+    #[command(flatten)]
+    args: BenchArgs,
+}
+
+/// A bench peer's arguments: the peer, its real-time settings and instance, the supervisor as
+/// its parent; the rest at their defaults.
+pub(crate) fn peer(
+    name: &str,
+    rt_priority: Option<i32>,
+    cpu: Option<usize>,
+    instance: &str,
+) -> Result<BenchArgs> {
+    let mut args = with_defaults::<Bench>(Vec::new())?.args;
+    args.peer = Some(name.to_string());
+    args.rt_priority = rt_priority;
+    args.cpu = cpu;
+    args.instance = Some(instance.to_string());
+    args.parent_pid = Some(own_pid());
+    Ok(args)
 }
 
 /// Run `supervisor bench` (or one of its peers).
@@ -215,14 +263,8 @@ fn bench(
     }
 
     let mut load = Services::default();
-    let load_spec = LaunchSpec {
-        instance: &instance,
-        task_file: Path::new(""),
-        clock: ClockMode::Realtime,
-        exe: &exe,
-    };
     for _ in 0..args.load {
-        load.launch_with("bench", &load_spec, &["--peer".into(), "load".into()])?;
+        load.launch(&exe, &peer("load", None, None, &instance)?)?;
     }
     // The supervisor's own wake-ups (its 5 ms health polls, the node listing every 100 ms)
     // stay off the plant's CPU: on the controller's, which idles most of the cycle, and where
@@ -295,11 +337,6 @@ fn rt_of(process: &str, path: &Path) -> RtInForce {
     }
 }
 
-fn cpu_flags(cpu: Option<usize>) -> Vec<String> {
-    cpu.map(|c| vec!["--cpu".to_string(), c.to_string()])
-        .unwrap_or_default()
-}
-
 /// The real stack in realtime mode: plant and controller with the bench's settings, the
 /// task's actions driven as `supervisor run` drives them, until the plant has run its cycles.
 fn run_stack(
@@ -312,109 +349,36 @@ fn run_stack(
     held: &mut Option<u64>,
 ) -> Result<Measured> {
     let instance = fresh_instance();
-    let task_file = dir.join("task.toml");
-    let text = toml::to_string(&task.task).context("cannot serialise the task")?;
-    std::fs::write(&task_file, text)
-        .with_context(|| format!("cannot write {}", task_file.display()))?;
     if let Err(e) = runtime::ipc::clean_up_dead_nodes() {
         tracing::warn!("could not clean up dead iceoryx2 nodes: {e:#}");
     }
-    let node = runtime::ipc::node("supervisor", &instance)?;
     // The same subscribers as `supervisor run`, so that the plant notifies as many listeners.
-    let (actions, reports, mut watch) =
-        crate::run::supervisor_ports(&node, &instance, ClockMode::Realtime)?;
-    let spec = LaunchSpec {
-        instance: &instance,
-        task_file: &task_file,
-        clock: ClockMode::Realtime,
-        exe,
-    };
+    let mut stack = Stack::open(task, &instance, dir, ClockMode::Realtime)?;
     let timing = dir.join("stack-timing.csv");
     let plant_rt = dir.join("plant.rt");
     let controller_rt = dir.join("controller.rt");
-    let mut plant_args = vec![
-        "--rt-priority".to_string(),
-        priority_for("plant").to_string(),
-        "--rt-report".into(),
-        plant_rt.display().to_string(),
-        "--cycles".into(),
-        args.cycles.to_string(),
-        "--timing".into(),
-        timing.display().to_string(),
-        "--deadline-us".into(),
-        args.deadline_us.to_string(),
-    ];
-    plant_args.extend(args.wait_flags());
-    plant_args.extend(cpu_flags(cores.plant));
-    let mut controller_args = vec![
-        "--rt-priority".to_string(),
-        priority_for("controller").to_string(),
-        "--rt-report".into(),
-        controller_rt.display().to_string(),
-    ];
-    controller_args.extend(args.wait_flags());
-    controller_args.extend(cpu_flags(cores.controller));
-
-    let mut services = Services::default();
-    services.launch("plant", &spec, &plant_args)?;
-    services.launch("controller", &spec, &controller_args)?;
-    let sequence = &task.task.actions;
-    actions.send(task.task.command(0))?;
-    let mut next = 1usize;
-    let mut holding = false;
-    let limit = Instant::now() + STARTUP + PERIOD * args.cycles as u32 * 2;
-    let hold = |seq: u64| ActionCommand {
-        seq,
-        kind: ActionKind::Idle as u32,
-        ..Default::default()
+    let spec = stack.spec().clone();
+    let placed = |rt_priority, cpu| Placement {
+        rt_priority,
+        cpu,
+        wait: Some(args.wait_settings()),
+        keep_idle_states: false,
     };
-    loop {
-        if signals::stop_requested() {
-            bail!("interrupted");
-        }
-        if Instant::now() > limit {
-            bail!("the stack did not finish {} cycles in time", args.cycles);
-        }
-        if let Some((name, status)) = services.poll_exited() {
-            if name == "plant" && status.success() {
-                break;
-            }
-            bail!("the {name} exited during the bench ({status})");
-        }
-        while let Some(report) = reports.next()? {
-            let outcome = ActionOutcome::try_from(report.outcome);
-            let index = report.action_seq as usize;
-            match outcome {
-                Ok(ActionOutcome::Done) if !holding && index == next && next < sequence.len() => {
-                    actions.send(task.task.command(next))?;
-                    next += 1;
-                }
-                Ok(ActionOutcome::Done) if !holding && index == sequence.len() => {
-                    // The task is done; the loop goes on holding still until the plant has
-                    // run its cycles.
-                    holding = true;
-                    actions.send(hold(sequence.len() as u64 + 1))?;
-                }
-                Ok(ActionOutcome::Failed) if !holding => {
-                    holding = true;
-                    notes.push(format!(
-                        "the task's action {index} failed during the stack run (the loop went on \
-                         holding still)"
-                    ));
-                    actions.send(hold(sequence.len() as u64 + 1))?;
-                }
-                _ => {}
-            }
-        }
-        watch.poll()?;
-        reports.wait(Duration::from_millis(5))?;
-        actions.refresh()?;
-    }
+    let mut plant = children::plant(&spec, placed(PLANT_PRIORITY, cores.plant), None)?;
+    plant.service.rt_report = Some(plant_rt.clone());
+    plant.cycles = Some(args.cycles);
+    plant.timing = Some(timing.clone());
+    plant.deadline_us = args.deadline_us;
+    let mut controller = children::controller(&spec, placed(CONTROLLER_PRIORITY, cores.controller));
+    controller.service.rt_report = Some(controller_rt.clone());
+    stack.launch(exe, &plant)?;
+    stack.launch(exe, &controller)?;
+    drive_stack(&mut stack, args.cycles, notes)?;
     // The controller stops on the plant's last state.
-    services.stop_all(Duration::from_secs(3));
+    stack.services.stop_all(Duration::from_secs(3));
     // The plant's last state carries its final counts; a read error only loses them.
-    let _ = watch.poll();
-    if let Some(state) = watch.last_state {
+    let _ = stack.watch.poll();
+    if let Some(state) = stack.watch.last_state {
         *held = Some(state.commands_missed);
         if state.commands_rejected > 0 {
             notes.push(format!(
@@ -433,24 +397,60 @@ fn run_stack(
     ))
 }
 
-/// Launch a bench peer with its role's real-time settings.
+/// Drive the task's actions until the plant has run its cycles and exited. Once the sequence
+/// has its verdict, the controller holds still for the rest of the cycles.
+fn drive_stack(stack: &mut Stack, cycles: u64, notes: &mut Vec<String>) -> Result<()> {
+    let limit = Instant::now() + STARTUP + PERIOD * cycles as u32 * 2;
+    if stack.start()?.is_some() {
+        stack.hold()?;
+    }
+    loop {
+        if signals::stop_requested() {
+            bail!("interrupted");
+        }
+        if Instant::now() > limit {
+            bail!("the stack did not finish {cycles} cycles in time");
+        }
+        if let Some((name, status)) = stack.services.poll_exited() {
+            if name == "plant" && status.success() {
+                return Ok(());
+            }
+            bail!("the {name} exited during the bench ({status})");
+        }
+        while let Some((step, _)) = stack.next_report()? {
+            let Ok(Step::Ended {
+                index,
+                then: Then::Verdict(verdict),
+                ..
+            }) = step
+            else {
+                continue;
+            };
+            if let Verdict::Failed(_) = verdict {
+                notes.push(format!(
+                    "the task's action {} failed during the stack run (the loop went on \
+                     holding still)",
+                    index + 1
+                ));
+            }
+            stack.hold()?;
+        }
+        stack.watch.poll()?;
+        stack.pause()?;
+    }
+}
+
+/// Launch a bench peer with its role's real-time settings; `set` gives it the rest.
 fn launch_peer(
     services: &mut Services,
-    spec: &LaunchSpec,
-    peer: &str,
-    role: &str,
-    cpu: Option<usize>,
-    extra: &[String],
+    exe: &Path,
+    instance: &str,
+    (name, rt_priority, cpu): (&str, i32, Option<usize>),
+    set: impl FnOnce(&mut BenchArgs),
 ) -> Result<()> {
-    let mut peer_args = vec![
-        "--peer".to_string(),
-        peer.to_string(),
-        "--rt-priority".into(),
-        priority_for(role).to_string(),
-    ];
-    peer_args.extend(cpu_flags(cpu));
-    peer_args.extend_from_slice(extra);
-    services.launch_with("bench", spec, &peer_args)
+    let mut args = peer(name, Some(rt_priority), cpu, instance)?;
+    set(&mut args);
+    services.launch(exe, &args)
 }
 
 /// Wait for every peer to exit by itself, within `limit`.
@@ -476,24 +476,15 @@ fn await_peers(services: &mut Services, count: usize, limit: Duration) -> Result
 /// Baseline (a): the bare timer loop, on the plant's CPU with the plant's settings.
 fn run_timer(args: &BenchArgs, cores: CoreMap, exe: &Path, dir: &Path) -> Result<Measured> {
     let instance = fresh_instance();
-    let spec = LaunchSpec {
-        instance: &instance,
-        task_file: Path::new(""),
-        clock: ClockMode::Realtime,
-        exe,
-    };
     let timing = dir.join("timer.csv");
     let rt = dir.join("timer.rt");
     let mut services = Services::default();
-    let extra = vec![
-        "--cycles".to_string(),
-        args.cycles.to_string(),
-        "--timing".into(),
-        timing.display().to_string(),
-        "--rt-report".into(),
-        rt.display().to_string(),
-    ];
-    launch_peer(&mut services, &spec, "timer", "plant", cores.plant, &extra)?;
+    let role = ("timer", PLANT_PRIORITY, cores.plant);
+    launch_peer(&mut services, exe, &instance, role, |peer| {
+        peer.cycles = args.cycles;
+        peer.timing = Some(timing.clone());
+        peer.rt_report = Some(rt.clone());
+    })?;
     await_peers(&mut services, 1, STARTUP + PERIOD * args.cycles as u32 * 2)?;
     Ok((
         runtime::timing::read(&timing)?,
@@ -511,56 +502,30 @@ fn run_pair(
     transport: &str,
 ) -> Result<Measured> {
     let instance = fresh_instance();
-    let spec = LaunchSpec {
-        instance: &instance,
-        task_file: Path::new(""),
-        clock: ClockMode::Realtime,
-        exe,
-    };
     let timing = dir.join(format!("{transport}.csv"));
     let rt_a = dir.join(format!("{transport}-initiator.rt"));
     let rt_b = dir.join(format!("{transport}-responder.rt"));
     let (port_a, port_b) = free_ports()?;
-    let mut common = args.wait_flags();
-    common.extend([
-        "--deadline-us".to_string(),
-        args.deadline_us.to_string(),
-        "--ports".into(),
-    ]);
+    let common = |peer: &mut BenchArgs, ports: String, rt: &Path| {
+        args.set_wait(peer);
+        peer.deadline_us = args.deadline_us;
+        peer.ports = Some(ports);
+        peer.rt_report = Some(rt.to_path_buf());
+    };
     let mut services = Services::default();
-    let mut responder_args = common.clone();
-    responder_args.extend([
-        format!("{port_b},{port_a}"),
-        "--rt-report".into(),
-        rt_b.display().to_string(),
-    ]);
     // The responder first, so that it hears the first state.
-    launch_peer(
-        &mut services,
-        &spec,
-        &format!("{transport}-responder"),
-        "controller",
-        cores.controller,
-        &responder_args,
-    )?;
-    let mut initiator_args = common;
-    initiator_args.extend([
-        format!("{port_a},{port_b}"),
-        "--rt-report".into(),
-        rt_a.display().to_string(),
-        "--cycles".into(),
-        args.cycles.to_string(),
-        "--timing".into(),
-        timing.display().to_string(),
-    ]);
-    launch_peer(
-        &mut services,
-        &spec,
-        &format!("{transport}-initiator"),
-        "plant",
-        cores.plant,
-        &initiator_args,
-    )?;
+    let responder = format!("{transport}-responder");
+    let role = (responder.as_str(), CONTROLLER_PRIORITY, cores.controller);
+    launch_peer(&mut services, exe, &instance, role, |peer| {
+        common(peer, format!("{port_b},{port_a}"), &rt_b);
+    })?;
+    let initiator = format!("{transport}-initiator");
+    let role = (initiator.as_str(), PLANT_PRIORITY, cores.plant);
+    launch_peer(&mut services, exe, &instance, role, |peer| {
+        common(peer, format!("{port_a},{port_b}"), &rt_a);
+        peer.cycles = args.cycles;
+        peer.timing = Some(timing.clone());
+    })?;
     await_peers(
         &mut services,
         2,
@@ -697,6 +662,45 @@ fn run_peer(peer: &str, args: &BenchArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use clap::CommandFactory;
+
+    #[test]
+    fn bench_arguments_survive_their_command_line() {
+        let parse = |line: &[&str]| {
+            let line = std::iter::once("bench").chain(line.iter().copied());
+            <super::Bench as clap::Parser>::parse_from(line)
+        };
+        let every_flag = parse(&[
+            "--cycles=500",
+            "--wait=poll",
+            "--spin-us=33",
+            "--poll-offset-us=120",
+            "--deadline-us=800",
+            "--cores=plant=1,controller=0",
+            "--load=2",
+            "--task=/tmp/task.toml",
+            "--out=/tmp/bench.json",
+            "--json",
+            "--no-lockstep",
+            "--peer=ipc-initiator",
+            "--cpu=1",
+            "--rt-priority=80",
+            "--timing=/tmp/t.csv",
+            "--rt-report=/tmp/r.rt",
+            "--instance=i",
+            "--ports=5000,5001",
+            "--parent-pid=12",
+        ]);
+        runtime::service::check_round_trip(&[every_flag], |b| b.args.to_args()).unwrap();
+    }
+
+    #[test]
+    fn a_peer_gets_its_role_and_the_defaults() {
+        let peer = super::peer("timer", Some(80), Some(1), "i").unwrap();
+        assert_eq!(peer.peer.as_deref(), Some("timer"));
+        assert_eq!((peer.rt_priority, peer.cpu), (Some(80), Some(1)));
+        assert_eq!(peer.cycles, 60_000);
+        assert_eq!(peer.parent_pid, Some(std::process::id() as i32));
+    }
 
     #[test]
     fn every_command_line_of_the_multi_call_executable_is_consistent() {

@@ -1,9 +1,9 @@
 //! Launching the services as child processes, and reaping them on every exit path.
 //!
-//! The supervisor is a multi-call executable: it re-executes itself with the hidden `plant`
-//! or `controller` subcommand, so `cargo run -p supervisor` needs nothing else built. Each child
-//! is told the supervisor's pid and asks the kernel for SIGTERM when the supervisor dies, so no
-//! service outlives it.
+//! The supervisor is a multi-call executable: it re-executes itself with a hidden subcommand
+//! (`plant`, `controller`, ...: [`crate::children`]), so `cargo run -p supervisor` needs
+//! nothing else built. Each child is told the supervisor's pid and asks the kernel for SIGTERM
+//! when the supervisor dies, so no service outlives it.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus};
@@ -11,15 +11,16 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 
+use crate::children;
+
 /// The executable that provides the services: this one.
 pub fn own_executable() -> Result<PathBuf> {
     std::env::current_exe().context("cannot find the supervisor's own executable")
 }
-use runtime::ClockMode;
 
 /// One launched service.
 pub struct Service {
-    /// `plant` or `controller`.
+    /// Its subcommand: `plant`, `controller`, ...
     pub name: &'static str,
     child: Child,
     exited: Option<ExitStatus>,
@@ -31,63 +32,23 @@ pub struct Services {
     list: Vec<Service>,
 }
 
-/// What every service is started with.
-pub struct LaunchSpec<'a> {
-    /// Instance name.
-    pub instance: &'a str,
-    /// The resolved task file.
-    pub task_file: &'a Path,
-    /// Clock mode.
-    pub clock: ClockMode,
-    /// The multi-call executable that provides the services (normally this one).
-    pub exe: &'a Path,
-}
-
 impl Services {
-    /// Start `name` (`plant` or `controller`) with the common arguments plus `extra`.
-    pub fn launch(
-        &mut self,
-        name: &'static str,
-        spec: &LaunchSpec,
-        extra: &[String],
-    ) -> Result<()> {
-        let mut args: Vec<String> = vec![
-            "--task".into(),
-            spec.task_file.display().to_string(),
-            "--clock".into(),
-            spec.clock.name().into(),
-        ];
-        args.extend_from_slice(extra);
-        self.launch_with(name, spec, &args)
-    }
-
-    /// Start `name` with only the instance and the parent pid, plus `args`: for services that
-    /// need no task (the recorder).
-    pub fn launch_with(
-        &mut self,
-        name: &'static str,
-        spec: &LaunchSpec,
-        args: &[String],
-    ) -> Result<()> {
-        let mut command = Command::new(spec.exe);
-        command
-            .arg(name)
-            .arg("--instance")
-            .arg(spec.instance)
-            .arg("--parent-pid")
-            .arg(std::process::id().to_string())
-            .args(args);
+    /// Start a child: this executable with the child's subcommand and its arguments.
+    pub fn launch<C: children::Child>(&mut self, exe: &Path, child: &C) -> Result<()> {
+        let name = C::NAME;
+        let mut command = Command::new(exe);
+        command.arg(name).args(child.args());
         // Services log warnings and errors unless the user asks for more.
         if std::env::var_os("RUST_LOG").is_none() {
             command.env("RUST_LOG", "warn");
         }
-        let child = command
+        let process = command
             .spawn()
-            .with_context(|| format!("cannot start the {name} ({})", spec.exe.display()))?;
-        tracing::debug!(name, pid = child.id(), "launched");
+            .with_context(|| format!("cannot start the {name} ({})", exe.display()))?;
+        tracing::debug!(name, pid = process.id(), "launched");
         self.list.push(Service {
             name,
-            child,
+            child: process,
             exited: None,
         });
         Ok(())

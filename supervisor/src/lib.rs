@@ -1,11 +1,20 @@
 //! The supervisor of the push stack: the command line, launching the services, the action
 //! state machine with its end conditions confirmed, health watching, and the summary.
+//!
+//! Its parts: [`sequencer`] (the action state machine, pure), [`children`] (each child's
+//! command line from the argument struct it parses), [`launch`] (child processes),
+//! [`stack`] (one stack under supervision: task file, ports, services, sequence),
+//! [`health`] (faults), [`summary`] (the judgement of a run), [`terminal`] (progress), and the
+//! commands built from them: [`run`], [`bench`], [`reproduce`].
 
 pub mod bench;
+pub mod children;
 pub mod health;
 pub mod launch;
 pub mod reproduce;
 pub mod run;
+pub mod sequencer;
+pub mod stack;
 pub mod summary;
 pub mod terminal;
 

@@ -1,18 +1,21 @@
 //! `supervisor run`: launch the stack for one task, drive the action sequence, watch health,
 //! and end with a summary. Every exit path stops the robot and reaps the services.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use runtime::ipc::{Inbox, Outbox, TopicKind};
+use runtime::rt::CoreMap;
 use runtime::{signals, ClockMode};
 use shared_types::schema::ResolvedTask;
-use shared_types::{ActionCommand, ActionKind, ActionOutcome, ActionStatus, EndReason, Topics};
+use shared_types::{ActionStatus, UnknownCode};
 
-use crate::health::{Fault, Limits, Watch};
-use crate::launch::{fresh_instance, own_executable, run_dir, LaunchSpec, Services};
-use crate::summary::{judge_objects, PhaseRecord, Summary};
+use crate::children;
+use crate::health::Fault;
+use crate::launch::{fresh_instance, own_executable, run_dir};
+use crate::sequencer::{Sequencer, Step, Then, Verdict};
+use crate::stack::Stack;
+use crate::summary::{judge, RunRecord, Summary};
 use crate::terminal::{Reporter, Verbosity};
 
 /// Options of one run.
@@ -64,304 +67,31 @@ fn free_udp_port() -> Result<u16> {
     Ok(socket.local_addr()?.port())
 }
 
-/// A CPU other than the one the lockstep services were given (`--cpu N` in their
-/// arguments), if the machine has one.
-fn recorder_cpu(service_args: &[String]) -> Option<usize> {
-    let taken: usize = service_args
-        .iter()
-        .position(|a| a == "--cpu")
-        .and_then(|i| service_args.get(i + 1))
-        .and_then(|c| c.parse().ok())?;
-    runtime::rt::allowed_cpus()
-        .into_iter()
-        .find(|c| *c != taken)
-}
-
-/// The CPU for a lockstep instance: one of the allowed CPUs, picked by the instance name so
-/// that concurrent stacks spread over the machine.
-fn lockstep_cpu(instance: &str) -> usize {
-    let cpus = runtime::rt::allowed_cpus();
-    let hash = instance.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x1000_0000_01b3)
-    });
-    cpus[(hash % cpus.len() as u64) as usize]
-}
-
-/// The supervisor's ports on an instance: actions out, action reports in, and the health
-/// watch on every cyclic topic.
-pub(crate) fn supervisor_ports(
-    node: &iceoryx2::node::Node<runtime::ipc::Service>,
-    instance: &str,
-    clock: ClockMode,
-) -> Result<(Outbox<ActionCommand>, Inbox<ActionStatus>, Watch)> {
-    let topics = Topics::new(instance);
-    let actions =
-        Outbox::<ActionCommand>::open(node, &topics.action_command(), TopicKind::Ordered)?;
-    let reports = Inbox::<ActionStatus>::open(node, &topics.action_status(), TopicKind::Ordered)?;
-    let watch = Watch::new(
-        Inbox::open(node, &topics.robot_state(), TopicKind::Cyclic)?,
-        Inbox::open(node, &topics.twist_command(), TopicKind::Cyclic)?,
-        Inbox::open(node, &topics.object_poses(), TopicKind::Cyclic)?,
-        Inbox::open(node, &topics.link_diagnostics(), TopicKind::Cyclic)?,
-        instance,
-        Limits::for_clock(clock),
-    );
-    Ok((actions, reports, watch))
-}
-
 /// Run a task to its end. `Ok(summary)` also for a failed task; `Err` only when the stack
 /// could not be brought up at all.
 pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     let wall_start = Instant::now();
     let instance = options.instance.clone().unwrap_or_else(fresh_instance);
     let dir = run_dir(&instance);
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let task_file = dir.join("task.toml");
-    let text = toml::to_string(&task.task).context("cannot serialise the task")?;
-    std::fs::write(&task_file, text)
-        .with_context(|| format!("cannot write {}", task_file.display()))?;
-
     // Whatever a killed stack left in shared memory goes before we start.
     match runtime::ipc::clean_up_dead_nodes() {
         Ok(0) => {}
         Ok(n) => tracing::info!("removed the resources of {n} dead iceoryx2 nodes"),
         Err(e) => tracing::warn!("could not clean up dead iceoryx2 nodes: {e:#}"),
     }
-
-    let node = runtime::ipc::node("supervisor", &instance)?;
-    let (actions, reports, mut watch) = supervisor_ports(&node, &instance, options.clock)?;
-
+    let mut stack = Stack::open(task, &instance, &dir, options.clock)?;
     let exe = match &options.service_exe {
         Some(exe) => exe.clone(),
         None => own_executable()?,
     };
-    let spec = LaunchSpec {
-        instance: &instance,
-        task_file: &task_file,
-        clock: options.clock,
-        exe: &exe,
-    };
-    let mut services = Services::default();
-    let mut plant_extra = Vec::new();
-    if let Some(trace) = &options.trace {
-        plant_extra.push("--trace".to_string());
-        plant_extra.push(trace.display().to_string());
-    }
-    // In realtime the plant (the clock) outranks the controller; both try SCHED_FIFO and fall
-    // back with a warning where the machine refuses it.
-    let mut controller_extra = Vec::new();
-    match options.clock {
-        ClockMode::Realtime => {
-            plant_extra.extend(["--rt-priority".to_string(), "80".to_string()]);
-            controller_extra.extend(["--rt-priority".to_string(), "70".to_string()]);
-            // The default wait strategy busy-polls within a short window, which pays only when
-            // each service has a CPU of its own; where they must share one, they sleep on
-            // events instead (`supervisor bench` measures both).
-            let cores = runtime::rt::CoreMap::default_for(&runtime::rt::allowed_cpus());
-            for (extra, cpu) in [
-                (&mut plant_extra, cores.plant),
-                (&mut controller_extra, cores.controller),
-            ] {
-                if let Some(cpu) = cpu {
-                    extra.extend(["--cpu".to_string(), cpu.to_string()]);
-                }
-                if cores.is_shared() {
-                    extra.extend(["--wait-strategy".to_string(), "event".to_string()]);
-                }
-            }
-            // The FRI link's cycle is the robot controller's, not on this machine's 1 ms grid
-            // that the controller's spin window follows.
-            if !cores.is_shared() && options.plant != PlantChoice::Sim {
-                controller_extra.extend(["--wait-strategy".to_string(), "event".to_string()]);
-            }
-            // With the KRC emulator on this machine, idle states held off made its link miss
-            // answers (measured on a 2-vCPU VM); a real KRC is a machine of its own.
-            if options.plant == PlantChoice::Fri(None) {
-                controller_extra.push("--keep-idle-states".to_string());
-            }
-        }
-        ClockMode::Lockstep => {
-            // Lockstep services take turns and never run at once: on one core each hand-over
-            // is a same-core wake-up (a few µs) instead of a cross-core one (tens of µs on a
-            // VM), which makes the simulation several times faster. Different instances
-            // spread over the cores.
-            let cpu = options.cpu.unwrap_or_else(|| lockstep_cpu(&instance));
-            for extra in [&mut plant_extra, &mut controller_extra] {
-                extra.extend(["--cpu".to_string(), cpu.to_string()]);
-            }
-        }
-    }
-    if let Some(path) = &options.record {
-        // The recorder subscribes first, so that it sees the very first state. In lockstep it
-        // stays off the services' CPU.
-        let mut args = vec!["--out".to_string(), path.display().to_string()];
-        if let Some(cpu) = recorder_cpu(&plant_extra) {
-            args.extend(["--cpu".to_string(), cpu.to_string()]);
-        }
-        services.launch_with("recorder", &spec, &args)?;
-        if !recorder::wait_until_ready(&instance, Duration::from_secs(10))? {
-            anyhow::bail!("the recorder did not come up within 10 s");
-        }
-    }
-    match &options.plant {
-        PlantChoice::Sim => services.launch("plant", &spec, &plant_extra)?,
-        PlantChoice::Fri(krc) => {
-            // The driver binds its port first; then the emulator, if any, starts sending.
-            let (bind, port) = match krc {
-                Some(addr) => (None, addr.port()),
-                None => (Some("127.0.0.1".to_string()), free_udp_port()?),
-            };
-            let mut driver_args = vec![
-                "--rt-priority".to_string(),
-                "80".to_string(),
-                "--port".to_string(),
-                port.to_string(),
-            ];
-            if let Some(bind) = bind {
-                // The emulator runs here: see `--keep-idle-states` above.
-                driver_args.extend(["--bind".to_string(), bind, "--keep-idle-states".to_string()]);
-            }
-            services.launch("fri-driver", &spec, &driver_args)?;
-            if krc.is_none() {
-                let args = [
-                    "--task".to_string(),
-                    task_file.display().to_string(),
-                    "--clock".to_string(),
-                    "realtime".to_string(),
-                    "--port".to_string(),
-                    port.to_string(),
-                    "--rt-priority".to_string(),
-                    "90".to_string(),
-                    // The real thresholds are not public; on a shared machine the strict
-                    // defaults trip over scheduling hiccups a lab PC would not have.
-                    "--lenient-quality".to_string(),
-                ];
-                services.launch_with("krc-sim", &spec, &args)?;
-            }
-        }
-    }
-    services.launch("controller", &spec, &controller_extra)?;
+    launch(&mut stack, options, &exe)?;
     let mut reporter = Reporter::new(options.verbosity);
     reporter.line(&format!(
         "task: {} ({} clock, instance {instance})",
         task.task.name,
         options.clock.name()
     ));
-    // The live line follows the first goal object.
-    let first_target = task.task.goal.targets()[0];
-    let goal_index = task
-        .scene()
-        .objects
-        .iter()
-        .position(|o| o.name == first_target)
-        .unwrap_or(0);
-
-    let sequence = &task.task.actions;
-    let mut next_index = 0usize;
-    let mut phases: Vec<PhaseRecord> = Vec::new();
-    let mut failure: Option<String> = None;
-    let mut started_at: Option<f64> = None;
-
-    let send_next = |index: usize| -> Result<()> { actions.send(task.task.command(index)) };
-    send_next(0)?;
-    next_index = next_index.max(1);
-
-    'supervise: loop {
-        let fault = if signals::stop_requested() {
-            Some(Fault::Interrupted {
-                signal: signals::stop_signal(),
-            })
-        } else if let Some((service, status)) = services.poll_exited() {
-            // A driver that stops because the robot controller left command mode says why
-            // in its link diagnostics.
-            let _ = watch.poll();
-            let why = match watch.last_link.map(|l| l.last_fallback) {
-                Some(code) if code != 0 && service == "fri-driver" => format!(
-                    "; the KRC left command mode: {}",
-                    fri_driver::krc::describe_fault_code(code as u16)
-                ),
-                _ => String::new(),
-            };
-            Some(Fault::Exited {
-                service,
-                status: format!("{status}{why}"),
-            })
-        } else if watch.plant_time() > task.task.timeout {
-            Some(Fault::TaskTimeout {
-                seconds: task.task.timeout,
-            })
-        } else {
-            watch.check(&[options.plant.service(), "controller"])?
-        };
-        if let Some(fault) = fault {
-            // Said the moment it is seen; the safe stop follows.
-            reporter.line(&format!("[{:8.3} s] FAULT: {fault}", watch.plant_time()));
-            failure = Some(fault.to_string());
-            break;
-        }
-        while let Some(report) = reports.next()? {
-            let Some(index) = (report.action_seq as usize)
-                .checked_sub(1)
-                .filter(|i| *i < sequence.len())
-            else {
-                continue;
-            };
-            let name = sequence[index].name();
-            let at = report.state_seq as f64 * task.scene().physics.dt;
-            let outcome = ActionOutcome::try_from(report.outcome);
-            let reason = EndReason::try_from(report.reason).unwrap_or(EndReason::None);
-            match outcome {
-                Ok(ActionOutcome::Started) => {
-                    started_at = Some(at);
-                    reporter.phase_started(at, index, sequence.len(), name);
-                }
-                Ok(ended) => {
-                    let done = ended == ActionOutcome::Done;
-                    let record = PhaseRecord {
-                        action: name.to_string(),
-                        start_s: started_at.unwrap_or(at),
-                        end_s: at,
-                        outcome: if done { "done" } else { "failed" }.to_string(),
-                        reason: reason.describe().to_string(),
-                        max_force: report.max_force,
-                        max_torque_z: report.max_torque_z,
-                    };
-                    reporter.line(&format!(
-                        "[{at:8.3} s]   {name} {}: {} (max |F| {:.2} N, max |tau_z| {:.3} N·m, moved {:.3} m)",
-                        record.outcome, record.reason, report.max_force, report.max_torque_z, report.travelled
-                    ));
-                    phases.push(record);
-                    if !done {
-                        let detail = match report.detail() {
-                            "" => String::new(),
-                            d => format!(" (`{d}`)"),
-                        };
-                        failure = Some(format!(
-                            "action {} ({name}) failed: {}{detail}",
-                            index + 1,
-                            reason.describe()
-                        ));
-                        break 'supervise;
-                    }
-                    if index + 1 == sequence.len() {
-                        break 'supervise;
-                    }
-                    if next_index == index + 1 {
-                        send_next(next_index)?;
-                        next_index += 1;
-                    }
-                }
-                Err(e) => tracing::warn!("ignoring a malformed action report: {e}"),
-            }
-        }
-        reporter.status(
-            watch.last_state.as_ref(),
-            watch.last_truth.as_ref(),
-            Some((task.task.goal.position, goal_index)),
-        );
-        reports.wait(Duration::from_millis(5))?;
-        actions.refresh()?;
-    }
+    let failure = supervise(&mut stack, task, options, &mut reporter)?;
 
     // Safe stop. In lockstep after a completed sequence the plant is frozen, waiting for the
     // answer to the state at which the last action ended: simulated time stands still, and
@@ -369,87 +99,185 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     // controller is told to hold still first.
     let frozen = options.clock == ClockMode::Lockstep && failure.is_none();
     if !frozen {
-        let _ = actions.send(ActionCommand {
-            seq: sequence.len() as u64 + 1,
-            kind: ActionKind::Idle as u32,
-            ..Default::default()
-        });
+        let _ = stack.hold();
     }
     reporter.finish();
-    watch.poll()?;
-    let final_truth = watch.last_truth;
-    let final_state = watch.last_state;
-    let killed = services.stop_all(Duration::from_secs(3));
+    stack.watch.poll()?;
+    let killed = stack.services.stop_all(Duration::from_secs(3));
     if !killed.is_empty() {
         tracing::warn!(?killed, "services had to be killed");
     }
-    let wall_s = wall_start.elapsed().as_secs_f64();
-
-    let objects = final_truth.map_or_else(Vec::new, |truth| judge_objects(task, &truth));
-    let delivered = objects.iter().filter(|o| o.delivered).count();
-    let required = task.task.goal.required();
-    let goal_met = !objects.is_empty() && delivered >= required;
-    let (position_error, yaw_change_deg, object_position) = match objects.first() {
-        Some(first) => (first.position_error, first.yaw_change_deg, first.position),
-        None => (f64::NAN, f64::NAN, [f64::NAN; 2]),
-    };
-    // A real robot has no ground truth: there the task succeeds when its actions do.
-    let judged = !matches!(options.plant, PlantChoice::Fri(Some(_)));
-    if failure.is_none() && judged && !goal_met {
-        failure = Some(if objects.is_empty() {
-            "no ground truth received from the plant".to_string()
-        } else if objects.len() > 1 {
-            format!(
-                "goal missed: {delivered} of {} objects delivered, {required} needed",
-                objects.len()
-            )
-        } else {
-            format!(
-                "goal missed: {:.1} mm from the goal (tolerance {:.1}), yaw changed {:.2}° (tolerance {:.1})",
-                position_error * 1000.0,
-                task.task.goal.position_tolerance * 1000.0,
-                yaw_change_deg,
-                task.task.goal.yaw_tolerance_deg
-            )
-        });
-    }
-    let contact_lost = EndReason::ContactLost.describe();
-    let contact_lost_s = phases
-        .iter()
-        .find(|p| p.reason == contact_lost)
-        .map(|p| p.end_s);
-    let simulated_s = final_state.map_or(0.0, |s| s.stamp_ns as f64 * 1e-9);
-    std::fs::remove_file(&task_file).ok();
-    std::fs::remove_dir(&dir).ok();
-    Ok(Summary {
-        task: task.task.name.clone(),
+    let record = RunRecord {
         instance,
-        clock: options.clock.name().to_string(),
-        success: failure.is_none(),
+        clock: options.clock,
+        phases: stack.sequencer.phases().to_vec(),
         failure,
-        max_force: phases.iter().map(|p| p.max_force).fold(0.0, f64::max),
-        max_torque_z: phases.iter().map(|p| p.max_torque_z).fold(0.0, f64::max),
-        contact_lost_s,
-        phases,
-        objects,
-        delivered,
-        required,
-        object_position,
-        goal_position: task.task.goal.position,
-        position_error,
-        yaw_change_deg,
-        goal_met,
-        simulated_s,
-        wall_s,
-        speed_ratio: if wall_s > 0.0 {
-            simulated_s / wall_s
-        } else {
-            0.0
-        },
+        final_state: stack.watch.last_state,
+        final_truth: stack.watch.last_truth,
+        // A real robot has no ground truth: there the task succeeds when its actions do.
+        judge_goal: !matches!(options.plant, PlantChoice::Fri(Some(_))),
+        wall_s: wall_start.elapsed().as_secs_f64(),
         recording: options.record.as_ref().map(|p| p.display().to_string()),
-        cycles: final_state.map_or(0, |s| s.seq),
-        missed_commands: final_state.map_or(0, |s| s.commands_missed),
-        clamped_commands: final_state.map_or(0, |s| s.commands_clamped),
-        rejected_commands: final_state.map_or(0, |s| s.commands_rejected),
-    })
+    };
+    let summary = judge(task, record);
+    std::fs::remove_file(stack.task_file()).ok();
+    std::fs::remove_dir(&dir).ok();
+    Ok(summary)
+}
+
+/// Launch the services of the run: the recorder first, if asked for, so that it sees the
+/// very first state; then the plant (the FRI driver before the emulator, which then sends to
+/// the port the driver bound); the controller last.
+fn launch(stack: &mut Stack, options: &RunOptions, exe: &Path) -> Result<()> {
+    let spec = stack.spec().clone();
+    let cpus = runtime::rt::allowed_cpus();
+    let placed = match options.clock {
+        ClockMode::Realtime => {
+            children::realtime_placements(&CoreMap::default_for(&cpus), &options.plant)
+        }
+        ClockMode::Lockstep => {
+            let picked = || children::lockstep_cpu(&spec.instance, &cpus);
+            children::lockstep_placements(options.cpu.or_else(picked))
+        }
+    };
+    if let Some(path) = &options.record {
+        let cpu = children::recorder_cpu(placed.plant.cpu, &cpus);
+        stack.launch(exe, &children::recorder(&spec, path, cpu))?;
+        if !recorder::wait_until_ready(&spec.instance, Duration::from_secs(10))? {
+            anyhow::bail!("the recorder did not come up within 10 s");
+        }
+    }
+    match &options.plant {
+        PlantChoice::Sim => {
+            let plant = children::plant(&spec, placed.plant, options.trace.clone())?;
+            stack.launch(exe, &plant)?;
+        }
+        PlantChoice::Fri(krc) => {
+            let emulated = krc.is_none();
+            let port = match krc {
+                Some(addr) => addr.port(),
+                None => free_udp_port()?,
+            };
+            stack.launch(exe, &children::fri_driver(&spec, port, emulated)?)?;
+            if emulated {
+                stack.launch(exe, &children::krc_sim(&spec, port)?)?;
+            }
+        }
+    }
+    stack.launch(exe, &children::controller(&spec, placed.controller))
+}
+
+/// Drive the action sequence to its verdict or to the first fault, telling the user as it
+/// goes. The failure, if any.
+fn supervise(
+    stack: &mut Stack,
+    task: &ResolvedTask,
+    options: &RunOptions,
+    reporter: &mut Reporter,
+) -> Result<Option<String>> {
+    // The live line follows the first goal object.
+    let targets = task.task.goal.targets();
+    let objects = &task.scene().objects;
+    let goal_index = targets
+        .first()
+        .and_then(|first| objects.iter().position(|o| o.name == *first))
+        .unwrap_or(0);
+    if let Some(verdict) = stack.start()? {
+        return Ok(failure_of(verdict));
+    }
+    loop {
+        if let Some(fault) = fault(stack, task, &options.plant)? {
+            // Said the moment it is seen; the safe stop follows.
+            reporter.line(&format!(
+                "[{:8.3} s] FAULT: {fault}",
+                stack.watch.plant_time()
+            ));
+            return Ok(Some(fault.to_string()));
+        }
+        while let Some((step, report)) = stack.next_report()? {
+            if let Some(verdict) = tell(reporter, &stack.sequencer, step, &report) {
+                return Ok(failure_of(verdict));
+            }
+        }
+        reporter.status(
+            stack.watch.last_state.as_ref(),
+            stack.watch.last_truth.as_ref(),
+            Some((task.task.goal.position, goal_index)),
+        );
+        stack.pause()?;
+    }
+}
+
+fn failure_of(verdict: Verdict) -> Option<String> {
+    match verdict {
+        Verdict::Completed => None,
+        Verdict::Failed(why) => Some(why),
+    }
+}
+
+/// The first reason to stop the task, if there is one now.
+fn fault(stack: &mut Stack, task: &ResolvedTask, plant: &PlantChoice) -> Result<Option<Fault>> {
+    if signals::stop_requested() {
+        return Ok(Some(Fault::Interrupted {
+            signal: signals::stop_signal(),
+        }));
+    }
+    if let Some((service, status)) = stack.services.poll_exited() {
+        // A driver that stops because the robot controller left command mode says why in
+        // its link diagnostics.
+        let _ = stack.watch.poll();
+        let why = match stack.watch.last_link.map(|l| l.last_fallback) {
+            Some(code) if code != 0 && service == "fri-driver" => format!(
+                "; the KRC left command mode: {}",
+                fri_driver::krc::describe_fault_code(code as u16)
+            ),
+            _ => String::new(),
+        };
+        return Ok(Some(Fault::Exited {
+            service,
+            status: format!("{status}{why}"),
+        }));
+    }
+    if stack.watch.plant_time() > task.task.timeout {
+        return Ok(Some(Fault::TaskTimeout {
+            seconds: task.task.timeout,
+        }));
+    }
+    stack.watch.check(&[plant.service(), "controller"])
+}
+
+/// Tell the user what one action report changed. The verdict, if it came.
+fn tell(
+    reporter: &mut Reporter,
+    sequencer: &Sequencer,
+    step: Result<Step, UnknownCode>,
+    report: &ActionStatus,
+) -> Option<Verdict> {
+    match step {
+        Err(e) => {
+            tracing::warn!("ignoring a malformed action report: {e}");
+            None
+        }
+        Ok(Step::Ignored) => None,
+        Ok(Step::Started { index, at }) => {
+            reporter.phase_started(at, index, sequencer.len(), sequencer.name(index));
+            None
+        }
+        Ok(Step::Ended { record, then, .. }) => {
+            reporter.line(&format!(
+                "[{:8.3} s]   {} {}: {} (max |F| {:.2} N, max |tau_z| {:.3} N·m, moved {:.3} m)",
+                record.end_s,
+                record.action,
+                record.outcome,
+                record.reason,
+                report.max_force,
+                report.max_torque_z,
+                report.travelled
+            ));
+            match then {
+                Then::Verdict(verdict) => Some(verdict),
+                Then::Send(_) | Then::Wait => None,
+            }
+        }
+    }
 }

@@ -1,8 +1,9 @@
 //! The verdict on a finished task: where the object ended versus the goal, and what it cost.
 
+use runtime::ClockMode;
 use serde::{Deserialize, Serialize};
 use shared_types::schema::ResolvedTask;
-use shared_types::{ObjectPoses, Pose};
+use shared_types::{EndReason, ObjectPoses, Pose, RobotState};
 
 /// One phase as it happened.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -149,6 +150,112 @@ pub fn judge_objects(task: &ResolvedTask, truth: &ObjectPoses) -> Vec<ObjectResu
         .collect()
 }
 
+/// What a finished run leaves to be judged.
+#[derive(Debug, Clone)]
+pub struct RunRecord {
+    /// Instance name.
+    pub instance: String,
+    /// Clock mode.
+    pub clock: ClockMode,
+    /// The phases that ended, in order.
+    pub phases: Vec<PhaseRecord>,
+    /// Why the run stopped early (a fault, a failed action), if it did.
+    pub failure: Option<String>,
+    /// The plant's last state.
+    pub final_state: Option<RobotState>,
+    /// The last ground truth.
+    pub final_truth: Option<ObjectPoses>,
+    /// Whether the goal is judged on ground truth. A real robot has none: there the task
+    /// succeeds when its actions do.
+    pub judge_goal: bool,
+    /// Wall time from launch to the end, s.
+    pub wall_s: f64,
+    /// The MCAP recording, if one was made.
+    pub recording: Option<String>,
+}
+
+/// Judge a finished run: the goal on the ground truth, the cost over the phases, the plant's
+/// counts; a missed goal fails a run that nothing else failed.
+pub fn judge(task: &ResolvedTask, run: RunRecord) -> Summary {
+    let objects = run
+        .final_truth
+        .map_or_else(Vec::new, |truth| judge_objects(task, &truth));
+    let delivered = objects.iter().filter(|o| o.delivered).count();
+    let required = task.task.goal.required();
+    let goal_met = !objects.is_empty() && delivered >= required;
+    let (position_error, yaw_change_deg, object_position) = match objects.first() {
+        Some(first) => (first.position_error, first.yaw_change_deg, first.position),
+        None => (f64::NAN, f64::NAN, [f64::NAN; 2]),
+    };
+    let failure = match run.failure {
+        None if run.judge_goal && !goal_met => Some(goal_missed(task, &objects, delivered)),
+        failure => failure,
+    };
+    let contact_lost = EndReason::ContactLost.describe();
+    let contact_lost_s = run
+        .phases
+        .iter()
+        .find(|p| p.reason == contact_lost)
+        .map(|p| p.end_s);
+    let final_state = run.final_state;
+    let simulated_s = final_state.map_or(0.0, |s| s.stamp_ns as f64 * 1e-9);
+    Summary {
+        task: task.task.name.clone(),
+        instance: run.instance,
+        clock: run.clock.name().to_string(),
+        success: failure.is_none(),
+        failure,
+        max_force: run.phases.iter().map(|p| p.max_force).fold(0.0, f64::max),
+        max_torque_z: run
+            .phases
+            .iter()
+            .map(|p| p.max_torque_z)
+            .fold(0.0, f64::max),
+        contact_lost_s,
+        phases: run.phases,
+        objects,
+        delivered,
+        required,
+        object_position,
+        goal_position: task.task.goal.position,
+        position_error,
+        yaw_change_deg,
+        goal_met,
+        simulated_s,
+        wall_s: run.wall_s,
+        speed_ratio: if run.wall_s > 0.0 {
+            simulated_s / run.wall_s
+        } else {
+            0.0
+        },
+        recording: run.recording,
+        cycles: final_state.map_or(0, |s| s.seq),
+        missed_commands: final_state.map_or(0, |s| s.commands_missed),
+        clamped_commands: final_state.map_or(0, |s| s.commands_clamped),
+        rejected_commands: final_state.map_or(0, |s| s.commands_rejected),
+    }
+}
+
+/// Why the goal was missed, given the judged goal objects.
+fn goal_missed(task: &ResolvedTask, objects: &[ObjectResult], delivered: usize) -> String {
+    let goal = &task.task.goal;
+    match objects {
+        [] => "no ground truth received from the plant".to_string(),
+        [only] => format!(
+            "goal missed: {:.1} mm from the goal (tolerance {:.1}), yaw changed {:.2}° (tolerance {:.1})",
+            only.position_error * 1000.0,
+            goal.position_tolerance * 1000.0,
+            only.yaw_change_deg,
+            goal.yaw_tolerance_deg
+        ),
+        _ => format!(
+            "goal missed: {delivered} of {} objects delivered, {} needed",
+            objects.len(),
+            goal.required()
+        ),
+    }
+}
+
 impl std::fmt::Display for Summary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
@@ -227,6 +334,113 @@ mod tests {
         assert!((e - 0.03).abs() < 1e-9 && !met);
         let (_, yaw, met) = judge_goal(&task, "block", &pose(0.0, 0.3, -7.0));
         assert!((yaw + 7.0).abs() < 1e-9 && !met);
+    }
+
+    fn truth(x: f64, y: f64, yaw_deg: f64) -> ObjectPoses {
+        let mut truth = ObjectPoses {
+            count: 1,
+            ..Default::default()
+        };
+        truth.poses[0] = pose(x, y, yaw_deg);
+        truth
+    }
+
+    fn record(final_truth: Option<ObjectPoses>) -> RunRecord {
+        let phase = |action: &str, end_s: f64, reason: EndReason, max_force: f64| PhaseRecord {
+            action: action.into(),
+            start_s: end_s - 1.0,
+            end_s,
+            outcome: "done".into(),
+            reason: reason.describe().into(),
+            max_force,
+            max_torque_z: max_force / 100.0,
+        };
+        RunRecord {
+            instance: "i".into(),
+            clock: ClockMode::Lockstep,
+            phases: vec![
+                phase("reach", 1.0, EndReason::ObjectContact, 3.0),
+                phase("push", 4.0, EndReason::ContactLost, 9.0),
+                phase("retract", 5.0, EndReason::ContactReleased, 1.0),
+            ],
+            failure: None,
+            final_state: Some(RobotState {
+                seq: 5000,
+                stamp_ns: 5_000_000_000,
+                commands_missed: 2,
+                commands_clamped: 3,
+                commands_rejected: 0,
+                ..Default::default()
+            }),
+            final_truth,
+            judge_goal: true,
+            wall_s: 2.0,
+            recording: None,
+        }
+    }
+
+    #[test]
+    fn a_run_that_ends_at_the_goal_succeeds_with_its_costs() {
+        let task = default_task();
+        let summary = judge(&task, record(Some(truth(0.001, 0.3, 0.5))));
+        assert!(summary.success && summary.goal_met, "{summary}");
+        assert_eq!((summary.delivered, summary.required), (1, 1));
+        assert!((summary.position_error - 0.001).abs() < 1e-12);
+        assert_eq!((summary.max_force, summary.max_torque_z), (9.0, 0.09));
+        assert_eq!(summary.contact_lost_s, Some(4.0));
+        assert_eq!((summary.simulated_s, summary.speed_ratio), (5.0, 2.5));
+        assert_eq!((summary.cycles, summary.missed_commands), (5000, 2));
+        assert_eq!(summary.clock, "lockstep");
+    }
+
+    #[test]
+    fn a_missed_goal_fails_a_run_whose_actions_succeeded() {
+        let task = default_task();
+        let summary = judge(&task, record(Some(truth(0.0, 0.27, 0.0))));
+        assert!(!summary.success && !summary.goal_met);
+        let why = summary.failure.unwrap_or_default();
+        assert!(
+            why.starts_with("goal missed: 30.0 mm from the goal"),
+            "{why}"
+        );
+    }
+
+    #[test]
+    fn the_first_failure_is_kept_over_a_missed_goal() {
+        let task = default_task();
+        let mut run = record(Some(truth(0.0, 0.27, 0.0)));
+        run.failure = Some("action 2 (push) failed: timeout".into());
+        let summary = judge(&task, run);
+        assert_eq!(
+            summary.failure.as_deref(),
+            Some("action 2 (push) failed: timeout")
+        );
+    }
+
+    #[test]
+    fn without_ground_truth_the_goal_fails_unless_it_is_not_judged() {
+        let task = default_task();
+        let summary = judge(&task, record(None));
+        assert_eq!(
+            summary.failure.as_deref(),
+            Some("no ground truth received from the plant")
+        );
+        assert!(summary.position_error.is_nan());
+        let mut run = record(None);
+        run.judge_goal = false;
+        let summary = judge(&task, run);
+        assert!(summary.success && !summary.goal_met);
+    }
+
+    #[test]
+    fn a_run_without_state_or_wall_time_has_no_speed() {
+        let task = default_task();
+        let mut run = record(Some(truth(0.0, 0.3, 0.0)));
+        run.final_state = None;
+        run.wall_s = 0.0;
+        let summary = judge(&task, run);
+        assert_eq!((summary.simulated_s, summary.speed_ratio), (0.0, 0.0));
+        assert_eq!(summary.cycles, 0);
     }
 
     #[test]
