@@ -76,6 +76,9 @@ impl fmt::Display for Fault {
 pub struct Limits {
     /// Longest silence of the state stream.
     pub state_silence: Duration,
+    /// Longest wait for the first state: starting the services (the recorder first, if any;
+    /// the physics world, memory locking, an FRI link's first measurement) is no cycle.
+    pub startup_silence: Duration,
     /// Largest lag of the command stream behind the state stream, cycles.
     pub command_lag: u64,
     /// How often the node registry is consulted (it costs a directory listing).
@@ -90,11 +93,13 @@ impl Limits {
         match clock {
             ClockMode::Realtime => Self {
                 state_silence: Duration::from_millis(200),
+                startup_silence: Duration::from_secs(10),
                 command_lag: 20,
                 liveness_period: Duration::from_millis(100),
             },
             ClockMode::Lockstep => Self {
                 state_silence: Duration::from_secs(10),
+                startup_silence: Duration::from_secs(10),
                 command_lag: 20,
                 liveness_period: Duration::from_millis(100),
             },
@@ -177,7 +182,11 @@ impl Watch {
     pub fn check(&mut self, services: &[&'static str]) -> Result<Option<Fault>> {
         self.poll()?;
         let silence = self.last_change.elapsed();
-        if silence > self.limits.state_silence {
+        let limit = match self.last_state {
+            Some(_) => self.limits.state_silence,
+            None => self.limits.startup_silence,
+        };
+        if silence > limit {
             return Ok(Some(Fault::PlantSilent {
                 millis: silence.as_millis(),
             }));
