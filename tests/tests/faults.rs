@@ -1,77 +1,275 @@
 //! Fault injection through the real processes: whatever dies or stalls, the robot ends still,
 //! the supervisor names the cause and exits non-zero, and nothing is left running.
+//!
+//! Lockstep faults are timed in plant time, read from the plant's own state topic, so that a
+//! kill lands at the same moment of the task on a fast machine as on a slow one.
 
+use std::os::unix::process::ExitStatusExt;
 use std::time::{Duration, Instant};
 
 mod common;
 
-use common::{cycles_to_hold, processes_with, read_trace, run_cli, scratch, signal, LiveRun};
+use common::{
+    after_last_command, no_services_left, plant_time_of, read_trace, run_cli, scratch, signal,
+    LiveRun, StateWatch, TraceRow,
+};
+use shared_types::status;
 
 const STARTUP: Duration = Duration::from_secs(30);
 
-fn no_services_left(instance: &str) -> bool {
-    let deadline = Instant::now() + Duration::from_secs(5);
-    while Instant::now() < deadline {
-        if processes_with(&format!("--instance {instance} ")).is_empty() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    false
+/// The longest the supervisor may take to name a dead service.
+const REPORT_LIMIT: Duration = Duration::from_secs(1);
+
+/// The plant's cycle, s.
+fn dt() -> f64 {
+    shared_types::schema::default_task().scene().physics.dt
+}
+
+/// Cycles a command stays valid after the state it answers (the gate's staleness limit).
+fn stale_cycles() -> u64 {
+    shared_types::schema::default_task()
+        .task
+        .limits
+        .stale_command_cycles as u64
+}
+
+fn cycle_at(plant_time: f64) -> u64 {
+    (plant_time / dt()).round() as u64
+}
+
+/// Wait for the supervisor to name the death of `service`, killed by SIGKILL: as the exit
+/// of its child process or, should the registry notice first, as its dead iceoryx2 node.
+/// Returns when the line came.
+fn wait_for_death(service: &str, run: &mut LiveRun, label: &str) -> Instant {
+    let (at, line) = run
+        .wait_for(&format!("FAULT: the {service}"), Duration::from_secs(10))
+        .unwrap_or_else(|| panic!("{label}: no fault named:\n{}", run.transcript()));
+    let exited = format!("FAULT: the {service} exited unexpectedly (signal: 9 (SIGKILL))");
+    let dead = format!("FAULT: the {service}'s iceoryx2 node is dead (its process died)");
+    assert!(
+        line.ends_with(&exited) || line.ends_with(&dead),
+        "{label}: the fault does not name the {service}'s death: {line}"
+    );
+    at
+}
+
+/// When, in the push, the controller is killed.
+#[derive(Debug, Clone, Copy)]
+enum KillAt {
+    /// Lockstep: once the plant has published the state of this plant time, s.
+    PlantTime(f64),
+    /// Realtime: this long on the wall clock after the push began (plant time is wall time).
+    AfterPushStarted(Duration),
+}
+
+/// What one controller kill showed.
+struct Killed {
+    /// From the kill to the supervisor naming the fault.
+    report: Duration,
+    /// The cycle at which the controller's last command first took effect.
+    last_command_cycle: u64,
 }
 
 /// Kill the controller during the push; check the supervisor's account and the plant's trace.
-/// Returns the time from the kill to the supervisor naming the fault.
-fn kill_controller_during_push(clock: &str, delay: Duration) -> Duration {
+fn kill_controller_during_push(clock: &str, at: KillAt, label: &str) -> Killed {
     let dir = scratch(&format!("kill-controller-{clock}"));
-    let trace = dir.join(format!("trace-{}.csv", delay.as_micros()));
+    let trace = dir.join(format!("trace-{label}.csv"));
     let mut run = LiveRun::start(
         "kill-ctl",
         &["--clock", clock, "--trace", trace.to_str().unwrap()],
     );
-    run.wait_for_line("phase 3/4: push", STARTUP)
-        .expect("push phase started");
-    std::thread::sleep(delay);
+    run.wait_for_line("phase 1/4", STARTUP)
+        .unwrap_or_else(|| panic!("{label}: the stack never started"));
+    let watch = StateWatch::start(&run.instance);
+    let (_, push_line) = run
+        .wait_for("phase 3/4: push", STARTUP)
+        .unwrap_or_else(|| panic!("{label}: the push never started"));
+    let push_start = cycle_at(plant_time_of(&push_line));
     let pid = run.service_pid("controller").expect("controller running");
-    signal(pid, libc::SIGKILL);
-    let killed_at = Instant::now();
-    let named_at = run
-        .wait_for_line("FAULT: the controller", Duration::from_secs(10))
-        .expect("the supervisor names the controller");
+    let (target, killed_at) = match at {
+        KillAt::PlantTime(t) => {
+            let target = cycle_at(t);
+            watch.signal_at(target, pid, libc::SIGKILL);
+            let (_, killed_at) = watch
+                .wait_signalled(Duration::from_secs(60))
+                .unwrap_or_else(|| {
+                    panic!(
+                        "{label}: the plant never reached cycle {target} (newest {:?}):\n{}",
+                        watch.newest_seq(),
+                        run.transcript()
+                    )
+                });
+            (target, killed_at)
+        }
+        KillAt::AfterPushStarted(delay) => {
+            std::thread::sleep(delay);
+            signal(pid, libc::SIGKILL);
+            (push_start, Instant::now())
+        }
+    };
+    let named_at = wait_for_death("controller", &mut run, label);
     let instance = run.instance.clone();
     let (code, out) = run.finish();
-    assert_eq!(code, Some(1), "{out}");
-    assert!(out.contains("summary: FAILED"), "{out}");
-    assert!(no_services_left(&instance), "services left running");
+    assert_eq!(code, Some(1), "{label}: {out}");
+    assert!(out.contains("summary: FAILED"), "{label}: {out}");
+    assert!(
+        no_services_left(&instance),
+        "{label}: services left running"
+    );
+    let states = watch.stop();
     let rows = read_trace(&trace);
-    let (moving, held) = cycles_to_hold(&rows).expect("trace has commands");
+    let (last, after) = after_last_command(&rows).expect("trace has commands");
+    // The state that set the kill off may have gone unanswered.
+    assert!(
+        last.cycle + 1 >= target,
+        "{label}: the last command took effect at cycle {}, before the kill at {target}",
+        last.cycle
+    );
     eprintln!(
-        "{clock}: plant holding {moving} cycle(s) after the controller's last command arrived"
+        "{label}: last command at cycle {}, {} trace rows after it",
+        last.cycle,
+        after.len()
+    );
+    match clock {
+        "lockstep" => plant_time_stopped(&last, after, &states, label),
+        _ => plant_held_on_its_own(after, label),
+    }
+    let final_state = states.last().expect("states seen");
+    assert_eq!(
+        final_state.status & (status::HOLDING | status::SHUTTING_DOWN),
+        status::HOLDING | status::SHUTTING_DOWN,
+        "{label}: the plant's last state is not a hold: {final_state:?}"
+    );
+    std::fs::remove_file(&trace).ok();
+    Killed {
+        report: named_at.saturating_duration_since(killed_at),
+        last_command_cycle: last.cycle,
+    }
+}
+
+/// Lockstep: the plant waits for the answer to its newest state, so with the controller dead
+/// simulated time stands still: the trace ends within one cycle of the last command, and no
+/// state is published beyond the one that went unanswered.
+fn plant_time_stopped(
+    last: &TraceRow,
+    after: &[TraceRow],
+    states: &[shared_types::RobotState],
+    label: &str,
+) {
+    assert!(
+        after.len() <= 1,
+        "{label}: the trace runs on for {} cycles after the last command (cycle {})",
+        after.len(),
+        last.cycle
     );
     assert!(
-        moving <= 3,
-        "plant moved {moving} cycles after the last command"
+        after.iter().all(TraceRow::is_hold),
+        "{label}: moved after the last command: {after:?}"
     );
-    assert!(held, "plant did not stay held");
-    named_at.saturating_duration_since(killed_at)
+    let newest = states.iter().map(|s| s.seq).max().expect("states seen");
+    assert!(
+        newest <= last.cycle + 1,
+        "{label}: plant time ran on to cycle {newest} after the last command at cycle {}",
+        last.cycle
+    );
+}
+
+/// Realtime: the plant keeps its 1 kHz cycle, and its gate holds still by itself once the last
+/// command is stale: at most `stale_cycles - 1` more cycles apply it, every later row applies
+/// nothing on any axis, and the TCP stays where it stopped.
+fn plant_held_on_its_own(after: &[TraceRow], label: &str) {
+    let moving = after.iter().take_while(|r| !r.is_hold()).count();
+    assert!(
+        (moving as u64) < stale_cycles(),
+        "{label}: the plant moved {moving} cycles after the last command"
+    );
+    let held = &after[moving..];
+    assert!(
+        held.len() >= 5,
+        "{label}: only {} rows after the hold began, too few to show it lasts",
+        held.len()
+    );
+    assert!(
+        held.iter().all(TraceRow::is_hold),
+        "{label}: the plant did not stay held: {:?}",
+        held.iter().find(|r| !r.is_hold())
+    );
+    assert_still(held, label);
+}
+
+/// Every row at the first row's TCP pose.
+fn assert_still(rows: &[TraceRow], label: &str) {
+    let first = rows[0].tcp;
+    let drift = rows
+        .iter()
+        .flat_map(|r| r.tcp.iter().zip(first).map(|(a, b)| (a - b).abs()))
+        .fold(0.0, f64::max);
+    assert!(
+        drift <= 1e-12,
+        "{label}: the TCP moved by {drift} while held"
+    );
+}
+
+/// A run's push phase, in plant time (start, end), s.
+fn push_phase(run: &common::CliRun) -> (f64, f64) {
+    let phases = run.summary.as_ref().expect("summary")["phases"]
+        .as_array()
+        .expect("phases");
+    let push = phases
+        .iter()
+        .find(|p| p["action"] == "push")
+        .expect("a push phase");
+    (
+        push["start_s"].as_f64().unwrap(),
+        push["end_s"].as_f64().unwrap(),
+    )
+}
+
+fn push_end_s(run: &common::CliRun) -> f64 {
+    push_phase(run).1
+}
+
+/// The default task's push, in plant time (start, end), from an undisturbed lockstep run.
+fn push_window() -> (f64, f64) {
+    let dir = scratch("push-window");
+    let run = run_cli(&dir, None, &["--quiet"]);
+    assert_eq!(run.code(), Some(0), "{}", run.stdout());
+    push_phase(&run)
 }
 
 #[test]
 fn killing_the_controller_in_lockstep_stops_the_robot() {
-    let t = kill_controller_during_push("lockstep", Duration::from_millis(50));
-    eprintln!("lockstep: controller kill named after {} µs", t.as_micros());
-    assert!(t < Duration::from_secs(1), "{t:?}");
+    let (start, end) = push_window();
+    let killed = kill_controller_during_push(
+        "lockstep",
+        KillAt::PlantTime(start + 0.05 * (end - start)),
+        "lockstep",
+    );
+    eprintln!(
+        "lockstep: controller kill named after {} µs",
+        killed.report.as_micros()
+    );
+    assert!(killed.report < REPORT_LIMIT, "{:?}", killed.report);
 }
 
 #[test]
 fn killing_the_controller_on_the_wall_clock_stops_the_robot() {
-    let t = kill_controller_during_push("realtime", Duration::from_millis(300));
-    eprintln!("realtime: controller kill named after {} µs", t.as_micros());
-    assert!(t < Duration::from_secs(1), "{t:?}");
+    let killed = kill_controller_during_push(
+        "realtime",
+        KillAt::AfterPushStarted(Duration::from_millis(300)),
+        "realtime",
+    );
+    eprintln!(
+        "realtime: controller kill named after {} µs",
+        killed.report.as_micros()
+    );
+    assert!(killed.report < REPORT_LIMIT, "{:?}", killed.report);
 }
 
 #[test]
-fn twenty_controller_kills_at_random_moments_all_stop_the_robot() {
+fn twenty_controller_kills_at_random_moments_of_the_push_all_stop_the_robot() {
+    let (start, end) = push_window();
+    let end_cycle = cycle_at(end);
     // A small seeded generator: the moments are the same in every run of the test.
     let mut state: u64 = 0x5eed_1234_abcd_0042;
     let mut next = move || {
@@ -80,18 +278,28 @@ fn twenty_controller_kills_at_random_moments_all_stop_the_robot() {
         state ^= state << 17;
         state
     };
-    let mut stopped = 0;
     let mut worst = Duration::ZERO;
-    for _ in 0..20 {
-        let delay = Duration::from_millis(next() % 250);
-        worst = worst.max(kill_controller_during_push("lockstep", delay));
-        stopped += 1;
+    for trial in 0..20 {
+        // Anywhere in the first 80 % of the push, which leaves the kill time to land in it.
+        let fraction = (next() % 800) as f64 / 1000.0;
+        let at = start + fraction * (end - start);
+        let label = format!("trial {trial} (kill at {at:.3} s)");
+        let killed = kill_controller_during_push("lockstep", KillAt::PlantTime(at), &label);
+        assert!(
+            killed.last_command_cycle < end_cycle,
+            "{label}: landed after the push (cycle {})",
+            killed.last_command_cycle
+        );
+        worst = worst.max(killed.report);
     }
     eprintln!(
-        "{stopped}/20 trials stopped; slowest report {} µs",
+        "20/20 kills stopped; slowest report {} µs",
         worst.as_micros()
     );
-    assert_eq!(stopped, 20);
+    assert!(
+        worst < REPORT_LIMIT,
+        "the slowest kill was named after {worst:?}"
+    );
 }
 
 /// Kill the plant during the translate phase; the supervisor must name it.
@@ -102,17 +310,15 @@ fn kill_plant(clock: &str) {
     let pid = run.service_pid("plant").expect("plant running");
     signal(pid, libc::SIGKILL);
     let killed_at = Instant::now();
-    let named_at = run
-        .wait_for_line("FAULT: the plant", Duration::from_secs(15))
-        .expect("the supervisor names the plant");
-    eprintln!(
-        "{clock}: plant kill named after {} µs",
-        named_at.saturating_duration_since(killed_at).as_micros()
-    );
+    let named_at = wait_for_death("plant", &mut run, clock);
+    let report = named_at.saturating_duration_since(killed_at);
+    eprintln!("{clock}: plant kill named after {} µs", report.as_micros());
     let instance = run.instance.clone();
     let (code, out) = run.finish();
     assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("summary: FAILED"), "{out}");
     assert!(no_services_left(&instance), "services left running");
+    assert!(report < REPORT_LIMIT, "{clock}: {report:?}");
 }
 
 #[test]
@@ -134,21 +340,50 @@ fn killing_the_plant_ends_the_task_and_the_next_start_needs_no_cleanup() {
 #[test]
 fn killing_the_supervisor_stops_every_service() {
     for clock in ["realtime", "lockstep"] {
-        let mut run = LiveRun::start("kill-supervisor", &["--clock", clock]);
+        let dir = scratch("kill-supervisor");
+        let trace = dir.join(format!("{clock}.csv"));
+        let mut run = LiveRun::start(
+            "kill-supervisor",
+            &["--clock", clock, "--trace", trace.to_str().unwrap()],
+        );
+        run.wait_for_line("phase 1/4", STARTUP)
+            .expect("stack started");
+        let watch = StateWatch::start(&run.instance);
         run.wait_for_line("phase 2/4: translate", STARTUP)
             .expect("translate started");
         let instance = run.instance.clone();
         let plant = run.service_pid("plant");
         let controller = run.service_pid("controller");
-        signal(run.child.id() as i32, libc::SIGKILL);
-        let _ = run.finish();
         assert!(
             plant.is_some() && controller.is_some(),
             "{clock}: services were running"
         );
+        signal(run.child.id() as i32, libc::SIGKILL);
+        let (ended, out) = run.finish_status();
+        assert_eq!(
+            ended.signal(),
+            Some(libc::SIGKILL),
+            "{clock}: the supervisor ended by {ended}, not by the kill:\n{out}"
+        );
         assert!(
             no_services_left(&instance),
             "{clock}: services outlived the supervisor"
+        );
+        // The plant stopped through its own shutdown path (it wrote its trace), and the last
+        // thing it told the stack, right after its last cycle, is that it holds still.
+        let rows = read_trace(&trace);
+        let last_row = rows.last().expect("trace rows");
+        let states = watch.stop();
+        let last = states.last().expect("states seen");
+        assert_eq!(
+            last.status & (status::HOLDING | status::SHUTTING_DOWN),
+            status::HOLDING | status::SHUTTING_DOWN,
+            "{clock}: the plant's last state is not a hold: {last:?}"
+        );
+        assert_eq!(
+            last.seq,
+            last_row.cycle + 1,
+            "{clock}: the hold does not follow the last traced cycle"
         );
     }
 }
@@ -182,15 +417,22 @@ fn a_stalled_controller_on_the_wall_clock_is_a_fault_and_the_plant_holds() {
     // The plant held during the stall, by itself: from 3 cycles after the last command
     // (stale_command_cycles) until the supervisor stopped the stack at a lag of 21 cycles, so at
     // least 18 cycles; a few less may be traced if the stop lands between trace rows.
-    let held = rows
-        .iter()
-        .filter(|r| r.status & shared_types::status::COMMAND_STALE != 0)
-        .count();
-    assert!(held >= 15, "only {held} held cycles");
+    let stale = |r: &TraceRow| r.status & status::COMMAND_STALE != 0;
+    let stall = rows
+        .split(|r| !stale(r))
+        .max_by_key(|run| run.len())
+        .unwrap_or_default();
+    assert!(stall.len() >= 15, "only {} held cycles", stall.len());
+    assert!(
+        stall.iter().all(TraceRow::is_hold),
+        "a stale cycle applied a command: {:?}",
+        stall.iter().find(|r| !r.is_hold())
+    );
+    assert_still(stall, "stall");
 }
 
 #[test]
-fn a_stalled_controller_in_lockstep_changes_nothing() {
+fn a_stalled_controller_in_lockstep_freezes_plant_time_and_changes_nothing() {
     // Simulated time stands still while the plant waits, so a 100 ms stall of the controller
     // leaves the trace exactly as an undisturbed run's.
     let dir = scratch("sigstop-lockstep");
@@ -198,15 +440,38 @@ fn a_stalled_controller_in_lockstep_changes_nothing() {
     let stalled = dir.join("stalled.csv");
     let undisturbed = run_cli(&dir, None, &["--trace", reference.to_str().unwrap()]);
     assert_eq!(undisturbed.code(), Some(0));
+    let cycles = undisturbed.number("cycles") as u64;
     let mut run = LiveRun::start("sigstop-ls", &["--trace", stalled.to_str().unwrap()]);
-    run.wait_for_line("phase 3/4: push", STARTUP)
+    run.wait_for_line("phase 1/4", STARTUP)
+        .expect("stack started");
+    let watch = StateWatch::start(&run.instance);
+    let (_, push_line) = run
+        .wait_for("phase 3/4: push", STARTUP)
         .expect("push started");
     let pid = run.service_pid("controller").expect("controller running");
     signal(pid, libc::SIGSTOP);
+    // A command sent just before the stop may still be answered by one more state.
+    std::thread::sleep(Duration::from_millis(10));
+    let stopped_at = watch.newest_seq().expect("states seen");
     std::thread::sleep(Duration::from_millis(100));
+    let after_stall = watch.newest_seq();
     signal(pid, libc::SIGCONT);
     let (code, out) = run.finish();
     assert_eq!(code, Some(0), "{out}");
+    assert_eq!(
+        after_stall,
+        Some(stopped_at),
+        "plant time moved while the controller was stopped"
+    );
+    // The stall landed in the push, and the run went on after it to its usual end.
+    let push_start = cycle_at(plant_time_of(&push_line));
+    let push_end = cycle_at(push_end_s(&undisturbed));
+    assert!(
+        (push_start..push_end).contains(&stopped_at),
+        "stalled at cycle {stopped_at}, outside the push ({push_start}..{push_end})"
+    );
+    let newest = watch.stop().iter().map(|s| s.seq).max();
+    assert!(newest >= Some(cycles), "the run ended at {newest:?}");
     assert!(
         std::fs::read(&reference).unwrap() == std::fs::read(&stalled).unwrap(),
         "traces differ"

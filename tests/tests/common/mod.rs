@@ -3,18 +3,24 @@
 #![allow(dead_code)] // each test file uses a different subset
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Command, ExitStatus, Output};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 /// The stack's multi-call executable, as cargo built it for these tests.
 pub fn supervisor_exe() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_stack-under-test"))
 }
 
-/// A scratch directory for one test.
+/// A fresh scratch directory, of its own for every call: tests of one file run at once and
+/// may share a name.
 pub fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir()
-        .join("pushstack-tests")
-        .join(format!("{name}-{}", std::process::id()));
+    let dir = std::env::temp_dir().join("pushstack-tests").join(format!(
+        "{name}-{}-{}",
+        std::process::id(),
+        unique()
+    ));
     std::fs::create_dir_all(&dir).expect("scratch dir");
     dir
 }
@@ -82,7 +88,6 @@ pub fn run_cli(dir: &Path, task: Option<&Path>, args: &[&str]) -> CliRun {
 }
 
 fn unique() -> u64 {
-    use std::sync::atomic::{AtomicU64, Ordering};
     static N: AtomicU64 = AtomicU64::new(0);
     N.fetch_add(1, Ordering::SeqCst)
 }
@@ -119,23 +124,29 @@ pub struct LiveRun {
     pub child: std::process::Child,
     /// The instance name it runs under.
     pub instance: String,
-    lines: std::sync::mpsc::Receiver<(std::time::Instant, String)>,
+    lines: std::sync::mpsc::Receiver<(Instant, String)>,
     /// Every line seen so far, with its arrival time.
-    pub seen: Vec<(std::time::Instant, String)>,
+    pub seen: Vec<(Instant, String)>,
 }
 
 impl LiveRun {
     /// Start `supervisor run <args>` under a fresh instance name.
     pub fn start(tag: &str, args: &[&str]) -> Self {
+        Self::start_with(tag, args, |_| {})
+    }
+
+    /// [`LiveRun::start`] with the command adjusted by `configure` before it is spawned.
+    pub fn start_with(tag: &str, args: &[&str], configure: impl FnOnce(&mut Command)) -> Self {
         let instance = format!("{tag}-{}-{}", std::process::id(), unique());
-        let mut child = Command::new(supervisor_exe())
+        let mut command = Command::new(supervisor_exe());
+        command
             .arg("run")
             .args(["--instance", &instance])
             .args(args)
             .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("start supervisor");
+            .stderr(std::process::Stdio::piped());
+        configure(&mut command);
+        let mut child = command.spawn().expect("start supervisor");
         let stdout = child.stdout.take().expect("piped stdout");
         let (tx, lines) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
@@ -144,7 +155,7 @@ impl LiveRun {
                 .lines()
                 .map_while(Result::ok)
             {
-                if tx.send((std::time::Instant::now(), line)).is_err() {
+                if tx.send((Instant::now(), line)).is_err() {
                     break;
                 }
             }
@@ -157,24 +168,20 @@ impl LiveRun {
         }
     }
 
-    /// Wait for a stdout line containing `needle`; returns its arrival time.
-    pub fn wait_for_line(
-        &mut self,
-        needle: &str,
-        timeout: std::time::Duration,
-    ) -> Option<std::time::Instant> {
-        if let Some((t, _)) = self.seen.iter().find(|(_, l)| l.contains(needle)) {
-            return Some(*t);
+    /// Wait for a stdout line containing `needle`; returns its arrival time and its text.
+    pub fn wait_for(&mut self, needle: &str, timeout: Duration) -> Option<(Instant, String)> {
+        if let Some(hit) = self.seen.iter().find(|(_, l)| l.contains(needle)) {
+            return Some(hit.clone());
         }
-        let deadline = std::time::Instant::now() + timeout;
+        let deadline = Instant::now() + timeout;
         loop {
-            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            let left = deadline.saturating_duration_since(Instant::now());
             match self.lines.recv_timeout(left) {
                 Ok((t, line)) => {
                     let hit = line.contains(needle);
-                    self.seen.push((t, line));
+                    self.seen.push((t, line.clone()));
                     if hit {
-                        return Some(t);
+                        return Some((t, line));
                     }
                 }
                 Err(_) => return None,
@@ -182,17 +189,32 @@ impl LiveRun {
         }
     }
 
-    /// Pid of one of this run's services (`plant` or `controller`).
+    /// Wait for a stdout line containing `needle`; returns its arrival time.
+    pub fn wait_for_line(&mut self, needle: &str, timeout: Duration) -> Option<Instant> {
+        self.wait_for(needle, timeout).map(|(t, _)| t)
+    }
+
+    /// Every stdout line seen so far, for a failure message.
+    pub fn transcript(&self) -> String {
+        self.seen
+            .iter()
+            .map(|(_, l)| l.as_str())
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    /// Pid of one of this run's services (`plant`, `controller`, `fri-driver`, `krc-sim`,
+    /// `recorder`): matched on the service's own command line, never the supervisor's.
     pub fn service_pid(&self, service: &str) -> Option<i32> {
         processes_with(&format!("{service} --instance {} ", self.instance))
             .into_iter()
             .next()
     }
 
-    /// Wait for the supervisor to exit; returns its exit code and all of stdout.
-    pub fn finish(mut self) -> (Option<i32>, String) {
+    /// Wait for the supervisor to exit; returns how it ended and all of stdout.
+    pub fn finish_status(mut self) -> (ExitStatus, String) {
         let status = self.child.wait().expect("wait supervisor");
-        while let Ok(line) = self.lines.recv_timeout(std::time::Duration::from_secs(2)) {
+        while let Ok(line) = self.lines.recv_timeout(Duration::from_secs(2)) {
             self.seen.push(line);
         }
         let text = self
@@ -201,8 +223,23 @@ impl LiveRun {
             .map(|(_, l)| l.as_str())
             .collect::<Vec<_>>()
             .join("\n");
+        (status, text)
+    }
+
+    /// Wait for the supervisor to exit; returns its exit code and all of stdout.
+    pub fn finish(self) -> (Option<i32>, String) {
+        let (status, text) = self.finish_status();
         (status.code(), text)
     }
+}
+
+/// The plant time a supervisor line starts with (`[   1.234 s] ...`), s.
+pub fn plant_time_of(line: &str) -> f64 {
+    line.trim_start_matches('[')
+        .split(" s]")
+        .next()
+        .and_then(|t| t.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no plant time in `{line}`"))
 }
 
 /// Send a signal.
@@ -211,17 +248,193 @@ pub fn signal(pid: i32, signal: i32) {
     unsafe { libc::kill(pid, signal) };
 }
 
+/// Whether no process of `instance` (any service: its command line carries `--instance
+/// <instance> `) is left, waiting up to 5 s for them to go.
+pub fn no_services_left(instance: &str) -> bool {
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while Instant::now() < deadline {
+        if processes_with(&format!("--instance {instance} ")).is_empty() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+/// Every robot state an instance's plant publishes, as a subscriber of the stack's own topic
+/// sees them: read on a thread of its own while the test drives the run.
+pub struct StateWatch {
+    stop: Arc<AtomicBool>,
+    /// The newest seq seen plus one (0: none yet).
+    newest: Arc<AtomicU64>,
+    /// A signal to send, once a state of the cycle is seen: see [`StateWatch::signal_at`].
+    trigger: Arc<Trigger>,
+    thread: Option<std::thread::JoinHandle<Vec<shared_types::RobotState>>>,
+}
+
+impl StateWatch {
+    /// Subscribe to `instance`'s robot states; returns once subscribed.
+    pub fn start(instance: &str) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let newest = Arc::new(AtomicU64::new(0));
+        let trigger = Arc::new(Trigger::default());
+        let (ready_tx, ready) = std::sync::mpsc::channel();
+        let thread = {
+            let (stop, newest, instance) = (stop.clone(), newest.clone(), instance.to_string());
+            let trigger = trigger.clone();
+            std::thread::spawn(move || {
+                // A loaded machine may leave this thread unscheduled for hundreds of
+                // milliseconds, thousands of lockstep cycles: a real-time priority, where the
+                // machine grants it, keeps its reading (and the signals it sends) close to the
+                // plant. Below the stack's own services (70 and up).
+                let param = libc::sched_param { sched_priority: 50 };
+                // SAFETY: plain syscall on this thread with a value we own; a refusal only
+                // leaves the thread at its normal priority.
+                unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+                let topic = shared_types::Topics::new(&instance).robot_state();
+                let node = runtime::ipc::node("test-watch", &instance).expect("watch node");
+                let states = runtime::ipc::Inbox::<shared_types::RobotState>::open_with_buffer(
+                    &node,
+                    &topic,
+                    runtime::ipc::TopicKind::Cyclic,
+                    runtime::ipc::MAX_BUFFER,
+                )
+                .expect("subscribe to the robot states");
+                ready_tx.send(()).expect("test waiting");
+                let mut seen = Vec::new();
+                loop {
+                    // Checked before the drain, so that the drain after a stop request reads
+                    // what arrived up to it.
+                    let stopping = stop.load(Ordering::SeqCst);
+                    while let Some(state) = states.next().expect("receive a state") {
+                        newest.fetch_max(state.seq + 1, Ordering::SeqCst);
+                        trigger.fire_at(state.seq);
+                        seen.push(state);
+                    }
+                    if stopping {
+                        return seen;
+                    }
+                    let _ = states.wait_until(runtime::clock::now_ns() + 1_000_000);
+                }
+            })
+        };
+        ready.recv().expect("the watch subscribed");
+        Self {
+            stop,
+            newest,
+            trigger,
+            thread: Some(thread),
+        }
+    }
+
+    /// Send `signal` to `pid` from the watching thread the moment it reads a state of cycle
+    /// `seq` or later: the nearest a test comes to acting at a given plant time, however fast
+    /// the plant runs.
+    pub fn signal_at(&self, seq: u64, pid: i32, signal: i32) {
+        self.trigger.pid.store(pid as u64, Ordering::SeqCst);
+        self.trigger.signal.store(signal as u64, Ordering::SeqCst);
+        self.trigger.at.store(seq + 1, Ordering::SeqCst);
+    }
+
+    /// Wait for the signal of [`StateWatch::signal_at`] to go out; returns the seq of the
+    /// state that set it off, and when it went.
+    pub fn wait_signalled(&self, timeout: Duration) -> Option<(u64, Instant)> {
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            if let Some(seq) = self.trigger.fired.load(Ordering::SeqCst).checked_sub(1) {
+                let sent_at = self.trigger.sent_at.lock().expect("trigger").expect("sent");
+                return Some((seq, sent_at));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        None
+    }
+
+    /// The newest state's seq (its plant cycle), if any came.
+    pub fn newest_seq(&self) -> Option<u64> {
+        self.newest.load(Ordering::SeqCst).checked_sub(1)
+    }
+
+    /// Wait until a state of cycle `seq` or later has been published; returns the newest seq.
+    pub fn wait_for_seq(&self, seq: u64, timeout: Duration) -> Option<u64> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            match self.newest_seq() {
+                Some(newest) if newest >= seq => return Some(newest),
+                _ if Instant::now() >= deadline => return None,
+                _ => std::thread::sleep(Duration::from_micros(200)),
+            }
+        }
+    }
+
+    /// Stop watching; every state seen, in arrival order.
+    pub fn stop(mut self) -> Vec<shared_types::RobotState> {
+        self.stop.store(true, Ordering::SeqCst);
+        self.thread
+            .take()
+            .expect("watch thread")
+            .join()
+            .expect("watch thread")
+    }
+}
+
+/// An armed signal of a [`StateWatch`]; every field 0 until set.
+#[derive(Default)]
+struct Trigger {
+    /// The cycle plus one.
+    at: AtomicU64,
+    pid: AtomicU64,
+    signal: AtomicU64,
+    /// The seq that set it off, plus one.
+    fired: AtomicU64,
+    /// When the signal went out.
+    sent_at: std::sync::Mutex<Option<Instant>>,
+}
+
+impl Trigger {
+    fn fire_at(&self, seq: u64) {
+        let at = self.at.load(Ordering::SeqCst);
+        if at == 0 || seq + 1 < at || self.fired.load(Ordering::SeqCst) != 0 {
+            return;
+        }
+        signal(
+            self.pid.load(Ordering::SeqCst) as i32,
+            self.signal.load(Ordering::SeqCst) as i32,
+        );
+        *self.sent_at.lock().expect("trigger") = Some(Instant::now());
+        self.fired.store(seq + 1, Ordering::SeqCst);
+    }
+}
+
+impl Drop for StateWatch {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
 /// One row of a plant trace, as far as the fault tests need it.
 #[derive(Debug, Clone, Copy)]
 pub struct TraceRow {
     /// Plant cycle.
     pub cycle: u64,
+    /// TCP position and yaw.
+    pub tcp: [f64; 4],
     /// Status bits.
     pub status: u32,
     /// Applied command's seq (None: held).
     pub command_seq: Option<u64>,
-    /// Commanded linear velocity.
-    pub command: [f64; 3],
+    /// Applied twist: linear then angular.
+    pub command: [f64; 6],
+}
+
+impl TraceRow {
+    /// Held still: the hold bit, and nothing applied on any of the six axes.
+    pub fn is_hold(&self) -> bool {
+        self.status & shared_types::status::HOLDING != 0 && self.command == [0.0; 6]
+    }
 }
 
 /// Read a plant trace CSV.
@@ -235,43 +448,29 @@ pub fn read_trace(path: &Path) -> Vec<TraceRow> {
             .position(|h| *h == name)
             .unwrap_or_else(|| panic!("no column {name}"))
     };
-    let (c_cycle, c_status, c_seq, c_vx) = (
-        col("cycle"),
-        col("status"),
-        col("command_seq"),
-        col("cmd_vx"),
-    );
+    let tcp = ["tcp_x", "tcp_y", "tcp_z", "tcp_yaw"].map(col);
+    let command = ["cmd_vx", "cmd_vy", "cmd_vz", "cmd_wx", "cmd_wy", "cmd_wz"].map(col);
+    let (c_cycle, c_status, c_seq) = (col("cycle"), col("status"), col("command_seq"));
     lines
         .filter(|l| !l.starts_with('#'))
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
+            let number = |c: usize| -> f64 { f[c].parse().expect("a number") };
             let seq: i64 = f[c_seq].parse().expect("command_seq");
             TraceRow {
                 cycle: f[c_cycle].parse().expect("cycle"),
+                tcp: tcp.map(number),
                 status: f[c_status].parse().expect("status"),
                 command_seq: (seq >= 0).then_some(seq as u64),
-                command: [
-                    f[c_vx].parse().expect("vx"),
-                    f[c_vx + 1].parse().expect("vy"),
-                    f[c_vx + 2].parse().expect("vz"),
-                ],
+                command: command.map(number),
             }
         })
         .collect()
 }
 
-/// After the controller's last command, how many cycles still moved before the plant held, and
-/// whether it held from then on to the end. None if the trace has no command at all.
-pub fn cycles_to_hold(rows: &[TraceRow]) -> Option<(usize, bool)> {
+/// Where the controller's last command first took effect, and the rows after it.
+pub fn after_last_command(rows: &[TraceRow]) -> Option<(TraceRow, &[TraceRow])> {
     let last_seq = rows.iter().filter_map(|r| r.command_seq).max()?;
     let first = rows.iter().position(|r| r.command_seq == Some(last_seq))?;
-    let after = &rows[first + 1..];
-    let still_moving = after
-        .iter()
-        .take_while(|r| r.status & shared_types::status::HOLDING == 0)
-        .count();
-    let held_after = after[still_moving..]
-        .iter()
-        .all(|r| r.status & shared_types::status::HOLDING != 0 && r.command == [0.0; 3]);
-    Some((still_moving, held_after))
+    Some((rows[first], &rows[first + 1..]))
 }
