@@ -1,26 +1,86 @@
 //! The FRI path end to end: supervisor, controller, FRI driver and the KRC emulator running the
-//! simulated physics, talking UDP on loopback the way a KUKA controller does.
+//! simulated physics, talking UDP on loopback the way a KUKA controller does; and its faults.
 
 mod common;
 
-use common::{run_cli, scratch};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{no_services_left, run_cli, scratch, signal, supervisor_exe, LiveRun};
+use shared_types::status;
+
+const STARTUP: Duration = Duration::from_secs(30);
+
+/// FRI interface state of command mode, as the link diagnostics carry it.
+const COMMAND_MODE: u32 = 2;
+
+/// What a recording says about which plant ran.
+fn assert_recorded_through_the_fri_link(mcap: &Path) {
+    let recorded = recorder::read_run(mcap).unwrap_or_else(|e| panic!("{e:#}"));
+    assert!(
+        !recorded.link_diagnostics.is_empty(),
+        "no link diagnostics: the FRI driver did not run"
+    );
+    assert!(
+        recorded
+            .link_diagnostics
+            .iter()
+            .any(|d| d.state == COMMAND_MODE),
+        "the KRC never entered command mode"
+    );
+    assert!(
+        recorded
+            .states
+            .iter()
+            .all(|s| s.status & status::SIMULATED == 0),
+        "a state came from the simulated plant"
+    );
+}
 
 #[test]
 fn the_default_task_succeeds_through_the_fri_driver_and_the_krc_emulator() {
     let dir = scratch("fri");
-    let run = run_cli(&dir, None, &["--plant", "fri"]);
+    let mcap = dir.join("fri.mcap");
+    let run = run_cli(
+        &dir,
+        None,
+        &["--plant", "fri", "--record", mcap.to_str().unwrap()],
+    );
     assert_eq!(run.code(), Some(0), "{}\n{}", run.stdout(), run.stderr());
     assert!(run.number("position_error") < 0.02, "{}", run.stdout());
     assert!(run.number("yaw_change_deg").abs() < 5.0, "{}", run.stdout());
     assert_eq!(run.summary.as_ref().unwrap()["clock"], "realtime");
+    // The robot states came from the FRI driver, over a link in command mode.
+    assert_recorded_through_the_fri_link(&mcap);
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn the_fri_plant_refuses_lockstep_and_traces() {
     let dir = scratch("fri-bad-args");
     let run = run_cli(&dir, None, &["--plant", "fri", "--clock", "lockstep"]);
-    assert_eq!(run.code(), Some(2));
+    assert_eq!(run.code(), Some(2), "{}", run.stderr());
     assert!(run.stderr().contains("wall clock"), "{}", run.stderr());
+    let trace = dir.join("fri-trace.csv");
+    let run = run_cli(
+        &dir,
+        None,
+        &["--plant", "fri", "--trace", trace.to_str().unwrap()],
+    );
+    assert_eq!(run.code(), Some(2), "{}", run.stderr());
+    assert!(
+        run.stderr()
+            .contains("--trace records the simulated plant; use --record with --plant fri"),
+        "{}",
+        run.stderr()
+    );
+    assert!(!trace.exists(), "a trace was written");
+}
+
+#[test]
+fn a_krc_address_needs_the_fri_plant() {
+    let dir = scratch("krc-without-fri");
     let run = run_cli(&dir, None, &["--krc", "127.0.0.1:49938"]);
     assert_eq!(run.code(), Some(2));
     assert!(
@@ -28,4 +88,125 @@ fn the_fri_plant_refuses_lockstep_and_traces() {
         "{}",
         run.stderr()
     );
+}
+
+#[test]
+fn killing_the_fri_driver_mid_push_is_named_and_leaves_nothing_running() {
+    let dir = scratch("fri-kill-driver");
+    let mcap = dir.join("killed.mcap");
+    let mut run = LiveRun::start(
+        "fri-kill",
+        &["--plant", "fri", "--record", mcap.to_str().unwrap()],
+    );
+    if run.wait_for_line("phase 3/4: push", STARTUP).is_none() {
+        let (_, out) = run.finish();
+        panic!("the push never started:\n{out}");
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    for service in ["krc-sim", "recorder", "controller"] {
+        assert!(run.service_pid(service).is_some(), "no {service} running");
+    }
+    let driver = run.service_pid("fri-driver").expect("driver running");
+    signal(driver, libc::SIGKILL);
+    let killed_at = Instant::now();
+    let named_at = run
+        .wait_for_line(
+            "FAULT: the fri-driver exited unexpectedly (signal: 9",
+            Duration::from_secs(10),
+        )
+        .expect("the supervisor names the driver's death");
+    let instance = run.instance.clone();
+    let (code, out) = run.finish();
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("summary: FAILED"), "{out}");
+    let report = named_at.saturating_duration_since(killed_at);
+    assert!(report < Duration::from_secs(1), "named after {report:?}");
+    // The emulated KRC, the controller and the recorder are all gone, and the recorder
+    // finished its file.
+    assert!(no_services_left(&instance), "services left running");
+    assert_recorded_through_the_fri_link(&mcap);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A UDP port free on loopback right now.
+fn free_udp_port() -> u16 {
+    let socket = std::net::UdpSocket::bind("127.0.0.1:0").expect("a free port");
+    socket.local_addr().expect("address").port()
+}
+
+/// Whether some socket on this machine is bound to UDP `port`.
+fn udp_port_bound(port: u16) -> bool {
+    let wanted = format!(":{port:04X}");
+    ["/proc/net/udp", "/proc/net/udp6"].iter().any(|table| {
+        std::fs::read_to_string(table).is_ok_and(|text| {
+            text.lines().skip(1).any(|line| {
+                line.split_whitespace()
+                    .nth(1)
+                    .is_some_and(|local| local.ends_with(&wanted))
+            })
+        })
+    })
+}
+
+/// An emulated KRC of the test's own, standing in for a real one at `--krc`: it runs the
+/// default task's physics and loses `count` answers in a row from cycle `start`.
+fn krc_with_a_drop_burst(dir: &Path, instance: &str, port: u16, start: u64, count: u64) -> Child {
+    let task = dir.join("task.toml");
+    std::fs::write(&task, shared_types::schema::DEFAULT_TASK_TOML).expect("task file");
+    Command::new(supervisor_exe())
+        .arg("krc-sim")
+        .args(["--task", task.to_str().unwrap(), "--instance", instance])
+        .args(["--port", &port.to_string(), "--lenient-quality"])
+        .args(["--drop-start", &start.to_string()])
+        .args(["--drop-count", &count.to_string()])
+        .args(["--cycles", "120000"])
+        // As the stack's own emulator runs: above the driver it tests.
+        .args(["--rt-priority", "90"])
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start the emulated KRC")
+}
+
+#[test]
+fn a_drop_burst_on_the_fri_link_is_named_and_leaves_nothing_running() {
+    let dir = scratch("fri-drop-burst");
+    let port = free_udp_port();
+    let krc = format!("127.0.0.1:{port}");
+    let mut run = LiveRun::start("fri-burst", &["--plant", "fri", "--krc", &krc]);
+    // The driver binds its port first, as with a real KRC that sends to it.
+    let deadline = Instant::now() + STARTUP;
+    while !udp_port_bound(port) {
+        assert!(Instant::now() < deadline, "the driver never bound {krc}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // 60 answers lost from the emulator's third second: more than the 40 its thresholds
+    // allow, in the middle of the task.
+    let emulator = krc_with_a_drop_burst(&dir, &run.instance, port, 3000, 60);
+    let fault = run.wait_for("FAULT:", Duration::from_secs(60));
+    let instance = run.instance.clone();
+    let (code, out) = run.finish();
+    // The emulator is this test's own child, not the stack's: stopped here.
+    signal(emulator.id() as i32, libc::SIGTERM);
+    let emulated = emulator.wait_with_output().expect("emulator output");
+    let emulator_log = String::from_utf8_lossy(&emulated.stderr);
+    let (_, fault) = fault.unwrap_or_else(|| panic!("no fault named:\n{out}"));
+    assert!(
+        fault.contains(
+            "FAULT: the fri-driver exited unexpectedly (exit status: 1; the KRC left command \
+             mode: communication quality fell below BAD)"
+        ),
+        "{fault}\n{out}"
+    );
+    assert!(out.contains("phase 1/4"), "the task never started:\n{out}");
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("summary: FAILED"), "{out}");
+    assert!(no_services_left(&instance), "services left running");
+    // It was the burst that made the KRC fall back, and nothing else.
+    assert!(
+        emulator_log.contains("fallback at") && emulator_log.matches("fallback at").count() == 1,
+        "{emulator_log}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }
