@@ -78,10 +78,29 @@ fn line_pushes_and_aligns_the_heavy_block() {
     assert!(s.yaw_change_deg.abs() < 2.0, "{s:#?}");
 }
 
+/// The largest |tau_z| felt while pushing, N·m.
+fn push_torque(summary: &Summary) -> f64 {
+    summary
+        .phases
+        .iter()
+        .filter(|p| p.action == "push")
+        .map(|p| p.max_torque_z)
+        .fold(0.0, f64::max)
+}
+
 #[test]
 fn line_pushes_the_slab_with_a_fraction_of_the_heavy_blocks_torque() {
+    // The same 2 cm off-centre contact: a tenth of the mass resists with a fraction of the
+    // force, so the slab's torque about the contact is a fraction of the heavy block's.
     let slab = assert_delivered("3.2b-slab.toml");
-    assert!(slab.max_force < 5.0, "{slab:#?}");
+    let (heavy, _) = run("3.2a-heavy-block.toml");
+    let (slab_torque, heavy_torque) = (push_torque(&slab), push_torque(&heavy));
+    assert!(heavy_torque > 0.0, "{heavy:#?}");
+    assert!(
+        slab_torque < 0.3 * heavy_torque,
+        "slab {slab_torque} N·m against the heavy block's {heavy_torque} N·m"
+    );
+    assert!(slab.max_force < heavy.max_force, "{slab:#?}\n{heavy:#?}");
 }
 
 #[test]
@@ -185,13 +204,24 @@ fn open_loop_oscillation_loses_buttons() {
 }
 
 #[test]
-fn closed_loop_yaw_counts_delivered_buttons() {
-    let (s, outcome) = run("3.4d-closed-loop-buttons.toml");
+fn closed_loop_yaw_delivers_more_buttons_than_the_open_loop_oscillation() {
+    // The same pile and push; only the yaw law differs. Turning with the felt torque keeps
+    // buttons on the gripper that the open-loop oscillation lets escape.
+    let (closed, outcome) = run("3.4d-closed-loop-buttons.toml");
     assert!(
-        matches!(outcome, Outcome::PartlyDelivered { of: 3, .. }),
+        matches!(
+            outcome,
+            Outcome::PartlyDelivered { of: 3, .. } | Outcome::Delivered
+        ),
         "{outcome}"
     );
-    assert_eq!(s.delivered, 2, "{s:#?}");
+    let (open, _) = run("3.4c-open-loop-buttons.toml");
+    assert!(
+        closed.delivered > open.delivered,
+        "closed loop {} of 3, open loop {} of 3",
+        closed.delivered,
+        open.delivered
+    );
 }
 
 #[test]
@@ -247,9 +277,19 @@ fn gains(action: &Action) -> Option<String> {
             contact_force,
             support_force,
             support_damping,
+            calibrate,
             ..
         } => Some(format!(
-            "translate: v {speed} F {contact_force} support {support_force}/{support_damping}"
+            "translate: v {speed} F {contact_force} support {support_force}/{support_damping} \
+             calibrate {calibrate}"
+        )),
+        Action::Reach {
+            speed,
+            contact_force,
+            calibrate,
+            ..
+        } => Some(format!(
+            "reach: v {speed} F {contact_force} calibrate {calibrate}"
         )),
         _ => None,
     }
@@ -270,8 +310,10 @@ fn one_set_of_gains_per_end_effector_and_sensor_errors_on_everywhere() {
         let scene = task.scene();
         let errors = &scene.sensor.errors;
         assert!(
-            errors.noise.iter().all(|n| *n > 0.0) && errors.bias.iter().any(|b| *b != 0.0),
-            "{}: sensor errors must be on",
+            errors.noise.iter().all(|n| *n > 0.0)
+                && errors.bias.iter().any(|b| *b != 0.0)
+                && errors.drift.iter().any(|d| *d != 0.0),
+            "{}: sensor bias, drift and noise must be on",
             path.display()
         );
         assert!(
@@ -287,6 +329,7 @@ fn one_set_of_gains_per_end_effector_and_sensor_errors_on_everywhere() {
                         ..
                     } => "drag",
                     Action::Push { .. } => "push",
+                    Action::Reach { .. } => "reach",
                     _ => "translate",
                 };
                 sets.entry((scene.end_effector.name.clone(), kind.to_string()))

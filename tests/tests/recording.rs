@@ -71,18 +71,42 @@ fn a_recorded_run_has_every_channel_and_one_state_per_cycle() {
 
     let recorded = recorder::read_run(&mcap_path).unwrap();
     let cycles = run.number("cycles") as u64;
-    let seqs: Vec<u64> = recorded.states.iter().map(|s| s.seq).collect();
-    assert_eq!(seqs.first(), Some(&0));
-    for pair in seqs.windows(2) {
-        assert!(
-            pair[1] == pair[0] + 1 || pair[1] == pair[0],
-            "gap between states {pair:?}"
+    let states = &recorded.states;
+    let (last, cyclic) = states.split_last().expect("states recorded");
+    assert_eq!(cyclic.first().map(|s| s.seq), Some(0));
+    // One state per cycle, in order, none repeated...
+    for pair in cyclic.windows(2) {
+        assert_eq!(
+            pair[1].seq,
+            pair[0].seq + 1,
+            "states {} and {} follow each other",
+            pair[0].seq,
+            pair[1].seq
         );
     }
     assert!(
-        *seqs.last().unwrap() >= cycles,
+        cyclic
+            .iter()
+            .all(|s| s.status & shared_types::status::SHUTTING_DOWN == 0),
+        "a shutdown state before the last"
+    );
+    // ...then the plant's last state, which may repeat the seq of the state it was waiting
+    // to have answered.
+    assert_ne!(
+        last.status & shared_types::status::SHUTTING_DOWN,
+        0,
+        "the last recorded state is not the plant's shutdown state: {last:?}"
+    );
+    let previous = cyclic.last().expect("cyclic states").seq;
+    assert!(
+        last.seq == previous || last.seq == previous + 1,
+        "the shutdown state {} after state {previous}",
+        last.seq
+    );
+    assert!(
+        last.seq >= cycles,
         "last state {} of {cycles} cycles",
-        seqs.last().unwrap()
+        last.seq
     );
 }
 

@@ -28,9 +28,28 @@ fn files_in(dir: &str) -> Vec<(String, u32)> {
 
 #[test]
 fn shared_memory_of_a_running_stack_is_private_to_its_user() {
-    let mut run = LiveRun::start("permissions", &["--clock", "realtime"]);
+    // Under umask 0 every file is created as its creator asks, with nothing masked off: the
+    // modes checked below are then iceoryx2's own choice, not the test environment's.
+    let mut run = LiveRun::start_with("permissions", &["--clock", "realtime"], |command| {
+        use std::os::unix::process::CommandExt;
+        // SAFETY: umask(2) is async-signal-safe and touches no memory.
+        unsafe {
+            command.pre_exec(|| {
+                libc::umask(0);
+                Ok(())
+            })
+        };
+    });
     run.wait_for_line("phase 2/4", Duration::from_secs(30))
         .expect("stack running");
+    for service in ["plant", "controller"] {
+        let pid = run.service_pid(service).expect("service running");
+        let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+        assert!(
+            status.lines().any(|l| l == "Umask:\t0000"),
+            "the {service} does not run under umask 0:\n{status}"
+        );
+    }
     let mut checked = 0;
     for (name, mode) in files_in("/dev/shm")
         .into_iter()

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use supervisor::run::{run, RunOptions};
 mod common;
 
-use common::{default_task_with, processes_with, run_cli, scratch, supervisor_exe};
+use common::{default_task_with, processes_with, run_cli, scratch, supervisor_exe, LiveRun};
 
 #[test]
 fn the_default_task_pushes_the_block_to_the_goal() {
@@ -31,16 +31,22 @@ fn the_default_task_pushes_the_block_to_the_goal() {
     );
 }
 
-#[test]
-fn without_alignment_a_far_off_centre_push_turns_or_loses_the_block() {
-    let dir = scratch("open-loop");
-    let task = dir.join("open-loop.toml");
+/// The default task started 9 cm off the block's centre, with or without the alignment law:
+/// the two runs differ in nothing else.
+fn far_off_centre(align: bool, dir: &std::path::Path) -> common::CliRun {
+    let task = dir.join(format!("far-off-centre-align-{align}.toml"));
     let text = default_task_with(&[
-        ("align = true", "align = false"),
+        ("align = true", &format!("align = {align}")),
         ("start_position = [0.04,", "start_position = [0.09,"),
     ]);
     std::fs::write(&task, text).unwrap();
-    let run = run_cli(&dir, Some(&task), &[]);
+    run_cli(dir, Some(&task), &[])
+}
+
+#[test]
+fn without_alignment_a_far_off_centre_push_turns_or_loses_the_block() {
+    let dir = scratch("open-loop");
+    let run = far_off_centre(false, &dir);
     assert_eq!(
         run.code(),
         Some(1),
@@ -61,15 +67,10 @@ fn without_alignment_a_far_off_centre_push_turns_or_loses_the_block() {
 #[test]
 fn with_alignment_the_same_far_off_centre_start_succeeds() {
     let dir = scratch("closed-loop-far");
-    let task = dir.join("closed-loop.toml");
-    std::fs::write(
-        &task,
-        default_task_with(&[("start_position = [0.04,", "start_position = [-0.09,")]),
-    )
-    .unwrap();
-    let run = run_cli(&dir, Some(&task), &[]);
+    let run = far_off_centre(true, &dir);
     assert_eq!(run.code(), Some(0), "{}\n{}", run.stdout(), run.stderr());
-    assert!(run.number("yaw_change_deg").abs() < 5.0);
+    assert!(run.number("position_error") < 0.02, "{}", run.stdout());
+    assert!(run.number("yaw_change_deg").abs() < 5.0, "{}", run.stdout());
 }
 
 #[test]
@@ -142,28 +143,25 @@ fn an_invalid_task_file_is_refused_with_file_line_and_field() {
 
 #[test]
 fn ctrl_c_stops_the_run_and_reaps_every_service() {
-    let instance = format!("ctrl-c-{}", std::process::id());
-    let child = std::process::Command::new(supervisor_exe())
-        .args(["run", "--clock", "realtime", "--instance", &instance])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Wait until both services are up.
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while processes_with(&format!("--instance {instance}")).len() < 2 {
+    let mut run = LiveRun::start("ctrl-c", &["--clock", "realtime"]);
+    // Up means the plant's and the controller's own processes run and the first action began.
+    run.wait_for_line("phase 1/4", Duration::from_secs(30))
+        .expect("the first action never started");
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while run.service_pid("plant").is_none() || run.service_pid("controller").is_none() {
         assert!(Instant::now() < deadline, "services never started");
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(500));
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    let output = child.wait_with_output().unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert_eq!(output.status.code(), Some(1), "{stdout}");
-    assert!(stdout.contains("interrupted"), "{stdout}");
+    common::signal(run.child.id() as i32, libc::SIGINT);
+    let instance = run.instance.clone();
+    let (code, stdout) = run.finish();
+    assert_eq!(code, Some(1), "{stdout}");
     assert!(
-        processes_with(&format!("--instance {instance}")).is_empty(),
+        stdout.contains("FAULT: interrupted by signal 2"),
+        "{stdout}"
+    );
+    assert!(
+        processes_with(&format!("--instance {instance} ")).is_empty(),
         "services outlived the supervisor"
     );
 }
