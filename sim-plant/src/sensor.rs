@@ -120,17 +120,31 @@ mod tests {
 
     #[test]
     fn the_noise_is_reproducible_from_its_seed() {
-        let errors = SensorErrors {
-            noise: [0.1; 6],
-            seed: 42,
-            ..Default::default()
-        };
-        let run = || {
+        let run = |seed| {
+            let errors = SensorErrors {
+                noise: [0.1; 6],
+                seed,
+                ..Default::default()
+            };
             let mut m = SensorModel::new(&errors);
             (0..100)
                 .map(|_| m.measure(Vector3::zeros(), Vector3::zeros(), 0.0))
                 .collect::<Vec<_>>()
         };
-        assert_eq!(run(), run());
+        let first = run(42);
+        assert_eq!(first, run(42));
+        // It is noise: every component of every sample differs from the true zero, and
+        // another seed draws other values.
+        assert!(
+            first
+                .iter()
+                .all(|(f, t)| f.iter().chain(t.iter()).all(|v| *v != 0.0)),
+            "{first:?}"
+        );
+        let other = run(43);
+        assert!(
+            first.iter().zip(&other).all(|(a, b)| a != b),
+            "seeds 42 and 43 share samples"
+        );
     }
 }

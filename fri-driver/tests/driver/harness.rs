@@ -293,6 +293,25 @@ impl Probe {
         driven
     }
 
+    /// Answers every state with `linear` (tool frame) until the driver's last state arrives
+    /// or `timeout` passes; returns every state answered, with the diagnostics of the time.
+    pub fn drive_recorded(&mut self, linear: [f64; 3], timeout: Duration) -> Vec<Sample> {
+        let end = Instant::now() + timeout;
+        let mut samples = Vec::new();
+        while Instant::now() < end {
+            let Some(state) = self.poll() else { continue };
+            samples.push(Sample {
+                state,
+                diagnostics: self.last_diagnostics,
+            });
+            if state.status & shared_types::status::SHUTTING_DOWN != 0 {
+                break;
+            }
+            self.answer(&state, linear);
+        }
+        samples
+    }
+
     /// Only listens for `duration`.
     pub fn listen(&mut self, duration: Duration) {
         let end = Instant::now() + duration;
@@ -304,6 +323,19 @@ impl Probe {
     /// The newest TCP position.
     pub fn position(&self) -> [f64; 3] {
         self.last_state.expect("a state").tcp_pose.position
+    }
+}
+
+/// One state a drive answered, and the newest link diagnostics when it came.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    pub state: RobotState,
+    pub diagnostics: Option<LinkDiagnostics>,
+}
+
+impl Sample {
+    pub fn position(&self) -> [f64; 3] {
+        self.state.tcp_pose.position
     }
 }
 

@@ -269,39 +269,33 @@ mod tests {
             sent_ns: now_ns(),
             ..Default::default()
         };
-        let mut states = Drip {
-            queue: [0, 1, 1, 2]
-                .into_iter()
-                .map(|seq| state(seq, 0))
-                .chain([state(3, status::SHUTTING_DOWN)])
-                .collect(),
-            gave: false,
-        };
-        let mut commands = Pipe::<TwistCommand>::default();
-        for strategy in [WaitStrategy::Spin, WaitStrategy::Event] {
+        for strategy in WaitStrategy::ALL {
+            // State 1 arrives twice; state 3 is the last.
+            let mut states = Drip {
+                queue: [0, 1, 1, 2]
+                    .into_iter()
+                    .map(|seq| state(seq, 0))
+                    .chain([state(3, status::SHUTTING_DOWN)])
+                    .collect(),
+                gave: false,
+            };
+            let mut commands = Pipe::<TwistCommand>::default();
             let wait = WaitSettings {
                 strategy,
                 ..Default::default()
             };
             let answered =
                 responder(&mut commands, &mut states, &wait, Duration::from_millis(1)).unwrap();
-            if strategy == WaitStrategy::Spin {
-                assert_eq!(answered, 3);
-                let answers: Vec<_> = commands
-                    .0
-                    .borrow()
-                    .iter()
-                    .map(|c| c.answers_state)
-                    .collect();
-                assert_eq!(answers, vec![0, 1, 2]);
-                assert!(commands
-                    .0
-                    .borrow()
-                    .iter()
-                    .all(|c| c.sent_ns >= c.state_received_ns && c.state_received_ns > 0));
-            }
-            // Refilled for the second strategy.
-            states.queue = [state(0, 0), state(1, status::SHUTTING_DOWN)].into();
+            let sent = commands.0.borrow();
+            assert_eq!(answered, 3, "{strategy:?}");
+            let answers: Vec<_> = sent.iter().map(|c| (c.seq, c.answers_state)).collect();
+            assert_eq!(answers, vec![(1, 0), (2, 1), (3, 2)], "{strategy:?}");
+            assert!(
+                sent.iter()
+                    .all(|c| c.sent_ns >= c.state_received_ns && c.state_received_ns > 0),
+                "{strategy:?}: {sent:?}"
+            );
+            assert!(states.queue.is_empty(), "{strategy:?}: states left unread");
         }
     }
 }

@@ -489,13 +489,29 @@ mod tests {
 
     #[test]
     fn push_distance_is_measured_along_the_initial_push_direction() {
+        // The push starts along world +y (tool y), then the tool turns 90° about z, so that
+        // its y axis points along world -x.
+        let turned = |seq, position| {
+            let mut s = state(seq, position, [0.0, -10.0, 2.0], 0.0);
+            let q = UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+            s.tcp_pose.orientation = [q.i, q.j, q.k, q.w];
+            s
+        };
+        let start = state(0, [0.0; 3], [0.0, -10.0, 2.0], 0.0);
+        // 0.2 m along the turned tool's y: not along the initial push direction.
         let mut r = runner(ActionKind::Push, params(), 0);
-        r.step(&state(0, [0.0; 3], [0.0, -10.0, 2.0], 0.0));
-        // Sideways motion does not count.
+        r.step(&start);
         assert!(matches!(
-            r.step(&state(1, [0.2, 0.0, 0.0], [0.0, -10.0, 2.0], 0.0)),
+            r.step(&turned(1, [-0.2, 0.0, 0.0])),
             Step::Move(_)
         ));
+        // 0.1 m along world +y, sideways to the turned tool: the distance is reached.
+        let mut r = runner(ActionKind::Push, params(), 0);
+        r.step(&start);
+        assert_eq!(
+            r.step(&turned(1, [0.0, 0.1, 0.0])),
+            Step::End(ActionOutcome::Done, EndReason::DistanceReached)
+        );
     }
 
     #[test]

@@ -219,6 +219,10 @@ fn both_figures_are_drawn_with_phases_paths_and_goal() {
 fn a_run_without_ground_truth_or_goal_still_plots() {
     let dir = scratch("bare");
     let files = plots::plot_run(&synthetic_run(false), &dir).unwrap();
+    assert_eq!(
+        files,
+        vec![dir.join(TIMELINE_FILE), dir.join(TOP_VIEW_FILE)]
+    );
     for file in &files {
         check_figure(file);
     }

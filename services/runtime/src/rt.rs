@@ -328,20 +328,71 @@ pub fn apply(role: &str, request: &RtRequest) -> RtReport {
 mod tests {
     use super::*;
 
+    /// Applies `request` on a thread of its own (every measure but the memory lock and the
+    /// latency hold is per thread), and returns the report.
+    fn apply_on_a_thread(request: RtRequest) -> RtReport {
+        std::thread::spawn(move || apply("test", &request))
+            .join()
+            .expect("thread")
+    }
+
+    /// Every measure is listed under its name, in force or refused with a reason.
+    fn assert_lists(report: &RtReport, names: &[String]) {
+        let listed: Vec<&str> = report.measures.iter().map(|m| m.name.as_str()).collect();
+        assert_eq!(listed, names, "{report}");
+        let text = report.to_string();
+        for measure in &report.measures {
+            let shown = match &measure.refused {
+                None => format!("{}: on", measure.name),
+                Some(why) => {
+                    assert!(!why.is_empty(), "{measure:?}");
+                    format!("{}: off ({why})", measure.name)
+                }
+            };
+            assert!(text.contains(&shown), "{text} lacks `{shown}`");
+        }
+    }
+
     #[test]
     fn report_lists_every_measure() {
-        let report = apply(
-            "test",
-            &RtRequest {
-                fifo_priority: None,
-                cpu: Some(0),
-                lock_memory: false,
-                hold_dma_latency: false,
-            },
+        let cpu = allowed_cpus()[0];
+        // The memory lock, with the stack pre-faulted once it holds.
+        let locked = apply_on_a_thread(RtRequest {
+            fifo_priority: None,
+            cpu: Some(cpu),
+            lock_memory: true,
+            hold_dma_latency: false,
+        });
+        let mut names = vec![format!("cpu {cpu}"), "mlockall".to_string()];
+        if locked.measures[1].refused.is_none() {
+            names.push(format!(
+                "stack pre-faulted ({} KiB)",
+                PREFAULT_STACK_BYTES / 1024
+            ));
+        }
+        names.push("timer slack 1 ns".to_string());
+        // SAFETY: plain syscall; the test process needs no locked memory.
+        unsafe { libc::munlockall() };
+        assert_lists(&locked, &names);
+        // The real-time priority, with idle states held off.
+        let fifo = apply_on_a_thread(RtRequest {
+            fifo_priority: Some(1),
+            cpu: None,
+            lock_memory: false,
+            hold_dma_latency: true,
+        });
+        assert_lists(
+            &fifo,
+            &[
+                "SCHED_FIFO 1".to_string(),
+                "cpu_dma_latency 0".to_string(),
+                "timer slack 1 ns".to_string(),
+            ],
         );
-        let text = report.to_string();
-        assert!(text.contains("cpu 0"), "{text}");
-        assert!(text.contains("timer slack"), "{text}");
+        assert_eq!(
+            apply_on_a_thread(RtRequest::default()).to_string(),
+            "no real-time measures requested"
+        );
     }
 
     #[test]
