@@ -58,6 +58,10 @@ fn wait_for_death(service: &str, run: &mut LiveRun, label: &str) -> Instant {
 enum KillAt {
     /// Lockstep: once the plant has published the state of this plant time, s.
     PlantTime(f64),
+    /// Lockstep: as `PlantTime`, with the supervisor stopped (SIGSTOP) at the same moment and
+    /// for this long, so that only the plant itself can keep plant time from running on; the
+    /// report is timed from the supervisor's resumption.
+    PlantTimeUnsupervised(f64, Duration),
     /// Realtime: this long on the wall clock after the push began (plant time is wall time).
     AfterPushStarted(Duration),
 }
@@ -86,10 +90,15 @@ fn kill_controller_during_push(clock: &str, at: KillAt, label: &str) -> Killed {
         .unwrap_or_else(|| panic!("{label}: the push never started"));
     let push_start = cycle_at(plant_time_of(&push_line));
     let pid = run.service_pid("controller").expect("controller running");
+    let supervisor = run.child.id() as i32;
     let (target, killed_at) = match at {
-        KillAt::PlantTime(t) => {
+        KillAt::PlantTime(t) | KillAt::PlantTimeUnsupervised(t, _) => {
             let target = cycle_at(t);
-            watch.signal_at(target, pid, libc::SIGKILL);
+            let mut signals = vec![(pid, libc::SIGKILL)];
+            if matches!(at, KillAt::PlantTimeUnsupervised(..)) {
+                signals.insert(0, (supervisor, libc::SIGSTOP));
+            }
+            watch.signal_at(target, &signals);
             let (_, killed_at) = watch
                 .wait_signalled(Duration::from_secs(60))
                 .unwrap_or_else(|| {
@@ -99,7 +108,14 @@ fn kill_controller_during_push(clock: &str, at: KillAt, label: &str) -> Killed {
                         run.transcript()
                     )
                 });
-            (target, killed_at)
+            match at {
+                KillAt::PlantTimeUnsupervised(_, freeze) => {
+                    std::thread::sleep(freeze);
+                    signal(supervisor, libc::SIGCONT);
+                    (target, Instant::now())
+                }
+                _ => (target, killed_at),
+            }
         }
         KillAt::AfterPushStarted(delay) => {
             std::thread::sleep(delay);
@@ -239,10 +255,12 @@ fn push_window() -> (f64, f64) {
 
 #[test]
 fn killing_the_controller_in_lockstep_stops_the_robot() {
+    // With the supervisor stopped too, for a tenth of the plant's 2 s answer timeout: plant
+    // time must stand still by the plant's own doing.
     let (start, end) = push_window();
     let killed = kill_controller_during_push(
         "lockstep",
-        KillAt::PlantTime(start + 0.05 * (end - start)),
+        KillAt::PlantTimeUnsupervised(start + 0.05 * (end - start), Duration::from_millis(200)),
         "lockstep",
     );
     eprintln!(

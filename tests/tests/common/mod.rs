@@ -267,7 +267,7 @@ pub struct StateWatch {
     stop: Arc<AtomicBool>,
     /// The newest seq seen plus one (0: none yet).
     newest: Arc<AtomicU64>,
-    /// A signal to send, once a state of the cycle is seen: see [`StateWatch::signal_at`].
+    /// Signals to send once a state of a cycle is seen: see [`StateWatch::signal_at`].
     trigger: Arc<Trigger>,
     thread: Option<std::thread::JoinHandle<Vec<shared_types::RobotState>>>,
 }
@@ -327,17 +327,16 @@ impl StateWatch {
         }
     }
 
-    /// Send `signal` to `pid` from the watching thread the moment it reads a state of cycle
-    /// `seq` or later: the nearest a test comes to acting at a given plant time, however fast
-    /// the plant runs.
-    pub fn signal_at(&self, seq: u64, pid: i32, signal: i32) {
-        self.trigger.pid.store(pid as u64, Ordering::SeqCst);
-        self.trigger.signal.store(signal as u64, Ordering::SeqCst);
+    /// Send each `(pid, signal)`, in order, from the watching thread the moment it reads a
+    /// state of cycle `seq` or later: the nearest a test comes to acting at a given plant
+    /// time, however fast the plant runs.
+    pub fn signal_at(&self, seq: u64, signals: &[(i32, i32)]) {
+        *self.trigger.signals.lock().expect("trigger") = signals.to_vec();
         self.trigger.at.store(seq + 1, Ordering::SeqCst);
     }
 
-    /// Wait for the signal of [`StateWatch::signal_at`] to go out; returns the seq of the
-    /// state that set it off, and when it went.
+    /// Wait for the signals of [`StateWatch::signal_at`] to go out; returns the seq of the
+    /// state that set them off, and when they went.
     pub fn wait_signalled(&self, timeout: Duration) -> Option<(u64, Instant)> {
         let deadline = Instant::now() + timeout;
         while Instant::now() < deadline {
@@ -378,13 +377,13 @@ impl StateWatch {
     }
 }
 
-/// An armed signal of a [`StateWatch`]; every field 0 until set.
+/// The armed signals of a [`StateWatch`]; nothing armed while `at` is 0.
 #[derive(Default)]
 struct Trigger {
     /// The cycle plus one.
     at: AtomicU64,
-    pid: AtomicU64,
-    signal: AtomicU64,
+    /// What to send to whom.
+    signals: std::sync::Mutex<Vec<(i32, i32)>>,
     /// The seq that set it off, plus one.
     fired: AtomicU64,
     /// When the signal went out.
@@ -397,10 +396,9 @@ impl Trigger {
         if at == 0 || seq + 1 < at || self.fired.load(Ordering::SeqCst) != 0 {
             return;
         }
-        signal(
-            self.pid.load(Ordering::SeqCst) as i32,
-            self.signal.load(Ordering::SeqCst) as i32,
-        );
+        for (pid, sig) in self.signals.lock().expect("trigger").iter() {
+            signal(*pid, *sig);
+        }
         *self.sent_at.lock().expect("trigger") = Some(Instant::now());
         self.fired.store(seq + 1, Ordering::SeqCst);
     }
