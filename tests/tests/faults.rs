@@ -11,7 +11,7 @@ mod common;
 
 use common::{
     after_last_command, no_services_left, plant_time_of, read_trace, run_cli, scratch, signal,
-    LiveRun, StateWatch, TraceRow,
+    wait_for_death, LiveRun, StateWatch, TraceRow,
 };
 use shared_types::status;
 
@@ -35,22 +35,6 @@ fn stale_cycles() -> u64 {
 
 fn cycle_at(plant_time: f64) -> u64 {
     (plant_time / dt()).round() as u64
-}
-
-/// Wait for the supervisor to name the death of `service`, killed by SIGKILL: as the exit
-/// of its child process or, should the registry notice first, as its dead iceoryx2 node.
-/// Returns when the line came.
-fn wait_for_death(service: &str, run: &mut LiveRun, label: &str) -> Instant {
-    let (at, line) = run
-        .wait_for(&format!("FAULT: the {service}"), Duration::from_secs(10))
-        .unwrap_or_else(|| panic!("{label}: no fault named:\n{}", run.transcript()));
-    let exited = format!("FAULT: the {service} exited unexpectedly (signal: 9 (SIGKILL))");
-    let dead = format!("FAULT: the {service}'s iceoryx2 node is dead (its process died)");
-    assert!(
-        line.ends_with(&exited) || line.ends_with(&dead),
-        "{label}: the fault does not name the {service}'s death: {line}"
-    );
-    at
 }
 
 /// When, in the push, the controller is killed.
@@ -389,6 +373,10 @@ fn killing_the_supervisor_stops_every_service() {
         );
         // The plant stopped through its own shutdown path (it wrote its trace), and the last
         // thing it told the stack, right after its last cycle, is that it holds still.
+        assert!(
+            trace.exists(),
+            "{clock}: the plant wrote no trace: it did not stop through its shutdown path"
+        );
         let rows = read_trace(&trace);
         let last_row = rows.last().expect("trace rows");
         let states = watch.stop();

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{no_services_left, run_cli, scratch, signal, supervisor_exe, LiveRun};
+use common::{no_services_left, run_cli, scratch, signal, supervisor_exe, wait_for_death, LiveRun};
 use shared_types::status;
 
 const STARTUP: Duration = Duration::from_secs(30);
@@ -109,12 +109,7 @@ fn killing_the_fri_driver_mid_push_is_named_and_leaves_nothing_running() {
     let driver = run.service_pid("fri-driver").expect("driver running");
     signal(driver, libc::SIGKILL);
     let killed_at = Instant::now();
-    let named_at = run
-        .wait_for_line(
-            "FAULT: the fri-driver exited unexpectedly (signal: 9",
-            Duration::from_secs(10),
-        )
-        .expect("the supervisor names the driver's death");
+    let named_at = wait_for_death("fri-driver", &mut run, "fri");
     let instance = run.instance.clone();
     let (code, out) = run.finish();
     assert_eq!(code, Some(1), "{out}");

@@ -124,6 +124,8 @@ pub struct LiveRun {
     pub child: std::process::Child,
     /// The instance name it runs under.
     pub instance: String,
+    /// Where the supervisor's and the services' standard error goes.
+    pub stderr_path: PathBuf,
     lines: std::sync::mpsc::Receiver<(Instant, String)>,
     /// Every line seen so far, with its arrival time.
     pub seen: Vec<(Instant, String)>,
@@ -138,13 +140,18 @@ impl LiveRun {
     /// [`LiveRun::start`] with the command adjusted by `configure` before it is spawned.
     pub fn start_with(tag: &str, args: &[&str], configure: impl FnOnce(&mut Command)) -> Self {
         let instance = format!("{tag}-{}-{}", std::process::id(), unique());
+        // Standard error goes to a file, not a pipe: the services inherit it, and a pipe whose
+        // reader is gone would end them by SIGPIPE at their next log line, standing in for
+        // the shutdown a test checks.
+        let stderr_path = scratch("live-run").join(format!("{instance}.stderr"));
+        let stderr = std::fs::File::create(&stderr_path).expect("stderr file");
         let mut command = Command::new(supervisor_exe());
         command
             .arg("run")
             .args(["--instance", &instance])
             .args(args)
             .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped());
+            .stderr(stderr);
         configure(&mut command);
         let mut child = command.spawn().expect("start supervisor");
         let stdout = child.stdout.take().expect("piped stdout");
@@ -163,6 +170,7 @@ impl LiveRun {
         Self {
             child,
             instance,
+            stderr_path,
             lines,
             seen: Vec::new(),
         }
@@ -194,13 +202,16 @@ impl LiveRun {
         self.wait_for(needle, timeout).map(|(t, _)| t)
     }
 
-    /// Every stdout line seen so far, for a failure message.
+    /// Every stdout line seen so far and the standard error, for a failure message.
     pub fn transcript(&self) -> String {
-        self.seen
+        let stdout = self
+            .seen
             .iter()
             .map(|(_, l)| l.as_str())
             .collect::<Vec<_>>()
-            .join("\n")
+            .join("\n");
+        let stderr = std::fs::read_to_string(&self.stderr_path).unwrap_or_default();
+        format!("{stdout}\n--- stderr ---\n{stderr}")
     }
 
     /// Pid of one of this run's services (`plant`, `controller`, `fri-driver`, `krc-sim`,
@@ -231,6 +242,22 @@ impl LiveRun {
         let (status, text) = self.finish_status();
         (status.code(), text)
     }
+}
+
+/// Wait for the supervisor to name the death of `service`, killed by SIGKILL: as the exit
+/// of its child process or, should the registry notice first, as its dead iceoryx2 node.
+/// Returns when the line came.
+pub fn wait_for_death(service: &str, run: &mut LiveRun, label: &str) -> Instant {
+    let (at, line) = run
+        .wait_for(&format!("FAULT: the {service}"), Duration::from_secs(10))
+        .unwrap_or_else(|| panic!("{label}: no fault named:\n{}", run.transcript()));
+    let exited = format!("FAULT: the {service} exited unexpectedly (signal: 9 (SIGKILL))");
+    let dead = format!("FAULT: the {service}'s iceoryx2 node is dead (its process died)");
+    assert!(
+        line.ends_with(&exited) || line.ends_with(&dead),
+        "{label}: the fault does not name the {service}'s death: {line}"
+    );
+    at
 }
 
 /// The plant time a supervisor line starts with (`[   1.234 s] ...`), s.
