@@ -176,9 +176,9 @@ fn a_drop_burst_on_the_fri_link_is_named_and_leaves_nothing_running() {
         assert!(Instant::now() < deadline, "the driver never bound {krc}");
         std::thread::sleep(Duration::from_millis(10));
     }
-    // 60 answers lost from the emulator's third second: more than the 40 its thresholds
-    // allow, in the middle of the task.
-    let emulator = krc_with_a_drop_burst(&dir, &run.instance, port, 3000, 60);
+    // 60 answers lost from the emulator's fifth second: more than the 40 its thresholds
+    // allow, early in the push (it starts at about 3.5 s and lasts some 15 s).
+    let emulator = krc_with_a_drop_burst(&dir, &run.instance, port, 5000, 60);
     let fault = run.wait_for("FAULT:", Duration::from_secs(60));
     let instance = run.instance.clone();
     let (code, out) = run.finish();
@@ -194,7 +194,11 @@ fn a_drop_burst_on_the_fri_link_is_named_and_leaves_nothing_running() {
         ),
         "{fault}\n{out}"
     );
-    assert!(out.contains("phase 1/4"), "the task never started:\n{out}");
+    let pushing = out.find("phase 3/4: push");
+    assert!(
+        pushing.is_some() && pushing < out.find("FAULT:"),
+        "the burst did not land in the push:\n{out}"
+    );
     assert_eq!(code, Some(1), "{out}");
     assert!(out.contains("summary: FAILED"), "{out}");
     assert!(no_services_left(&instance), "services left running");
