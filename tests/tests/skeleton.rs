@@ -161,7 +161,7 @@ fn ctrl_c_stops_the_run_and_reaps_every_service() {
         "{stdout}"
     );
     assert!(
-        processes_with(&format!("--instance {instance} ")).is_empty(),
+        processes_with(&format!("--instance={instance} ")).is_empty(),
         "services outlived the supervisor"
     );
 }

@@ -118,6 +118,13 @@ pub fn processes_with(needle: &str) -> Vec<i32> {
     found
 }
 
+/// The command line of a process, its arguments separated by spaces ("" once it is gone).
+pub fn command_line(pid: i32) -> String {
+    std::fs::read(format!("/proc/{pid}/cmdline"))
+        .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
+        .unwrap_or_default()
+}
+
 /// A supervisor started in the background, its stdout lines timestamped as they arrive.
 pub struct LiveRun {
     /// The supervisor process.
@@ -217,9 +224,10 @@ impl LiveRun {
     /// Pid of one of this run's services (`plant`, `controller`, `fri-driver`, `krc-sim`,
     /// `recorder`): matched on the service's own command line, never the supervisor's.
     pub fn service_pid(&self, service: &str) -> Option<i32> {
-        processes_with(&format!("{service} --instance {} ", self.instance))
+        let instance = format!("--instance={} ", self.instance);
+        processes_with(&instance)
             .into_iter()
-            .next()
+            .find(|pid| command_line(*pid).contains(&format!(" {service} ")))
     }
 
     /// Wait for the supervisor to exit; returns how it ended and all of stdout.
@@ -280,7 +288,7 @@ pub fn signal(pid: i32, signal: i32) {
 pub fn no_services_left(instance: &str) -> bool {
     let deadline = Instant::now() + Duration::from_secs(5);
     while Instant::now() < deadline {
-        if processes_with(&format!("--instance {instance} ")).is_empty() {
+        if processes_with(&format!("--instance={instance} ")).is_empty() {
             return true;
         }
         std::thread::sleep(Duration::from_millis(20));
