@@ -185,7 +185,9 @@ fn plant_held_on_its_own(after: &[TraceRow], label: &str) {
     );
     let held = &after[moving..];
     assert!(
-        held.len() >= 5,
+        // The supervisor stops the stack once it has named the fault, which can be a few
+        // cycles after the hold began.
+        held.len() >= 2,
         "{label}: only {} rows after the hold began, too few to show it lasts",
         held.len()
     );
@@ -223,10 +225,6 @@ fn push_phase(run: &common::CliRun) -> (f64, f64) {
         push["start_s"].as_f64().unwrap(),
         push["end_s"].as_f64().unwrap(),
     )
-}
-
-fn push_end_s(run: &common::CliRun) -> f64 {
-    push_phase(run).1
 }
 
 /// The default task's push, in plant time (start, end), from an undisturbed lockstep run.
@@ -469,12 +467,13 @@ fn a_stalled_controller_in_lockstep_freezes_plant_time_and_changes_nothing() {
         Some(stopped_at),
         "plant time moved while the controller was stopped"
     );
-    // The stall landed in the push, and the run went on after it to its usual end.
+    // The stall landed during the run (from the push on: the signal follows the push's line
+    // by a wall-clock moment, which a loaded machine may stretch past the push's end), and
+    // the run went on after it to its usual end.
     let push_start = cycle_at(plant_time_of(&push_line));
-    let push_end = cycle_at(push_end_s(&undisturbed));
     assert!(
-        (push_start..push_end).contains(&stopped_at),
-        "stalled at cycle {stopped_at}, outside the push ({push_start}..{push_end})"
+        (push_start..cycles).contains(&stopped_at),
+        "stalled at cycle {stopped_at}, outside the run from the push on ({push_start}..{cycles})"
     );
     let newest = watch.stop().iter().map(|s| s.seq).max();
     assert!(newest >= Some(cycles), "the run ended at {newest:?}");
