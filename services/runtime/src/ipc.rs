@@ -36,10 +36,32 @@ use iceoryx2::service::builder::publish_subscribe::{
 pub type Service = ipc::Service;
 
 /// The iceoryx2 configuration of the stack. Built in code so that no config file is searched
-/// for (and no warning printed at every start); the defaults are what we want.
-pub fn config() -> &'static Config {
-    static CONFIG: OnceLock<Config> = OnceLock::new();
-    CONFIG.get_or_init(Config::default)
+/// for (and no warning printed at every start). iceoryx2's defaults put every user's node and
+/// service files in one `/tmp/iceoryx2`, which its first user makes closed to the others, and
+/// every shared-memory segment under one prefix: here each user gets a folder of their own
+/// ([`crate::paths::iceoryx2_dir`]) and a prefix with their uid, so that two users' stacks
+/// never meet, and neither can keep the other from starting.
+pub fn config() -> Result<&'static Config> {
+    static CONFIG: OnceLock<Result<Config, String>> = OnceLock::new();
+    CONFIG
+        .get_or_init(|| per_user_config().map_err(|e| format!("{e:#}")))
+        .as_ref()
+        .map_err(|e| anyhow::anyhow!("cannot set up iceoryx2's files: {e}"))
+}
+
+fn per_user_config() -> Result<Config> {
+    use iceoryx2::prelude::SemanticString;
+    let mut config = Config::default();
+    let dir = crate::paths::iceoryx2_dir()?;
+    // iceoryx2 joins file names onto the root path as they are: it must end with a separator.
+    let root = format!("{}/", dir.display());
+    let root = iceoryx2::prelude::Path::new(root.as_bytes())
+        .map_err(|e| anyhow::anyhow!("{} is no path iceoryx2 takes: {e:?}", dir.display()))?;
+    config.global.set_root_path(&root);
+    let prefix = format!("iox2_u{}_", crate::paths::effective_uid());
+    config.global.prefix = iceoryx2::prelude::FileName::new(prefix.as_bytes())
+        .map_err(|e| anyhow::anyhow!("`{prefix}` is no file name iceoryx2 takes: {e:?}"))?;
+    Ok(config)
 }
 
 /// Create this process's node. Signal handling stays with us ([`crate::signals`]), so iceoryx2
@@ -49,7 +71,7 @@ pub fn node(role: &str, instance: &str) -> Result<Node<Service>> {
     let name = NodeName::new(&name).with_context(|| format!("invalid node name `{name}`"))?;
     NodeBuilder::new()
         .name(&name)
-        .config(config())
+        .config(config()?)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Service>()
         .with_context(|| format!("cannot create iceoryx2 node `{name}`"))
@@ -87,8 +109,12 @@ impl TopicKind {
     }
 }
 
-// Headroom for restarted processes, the recorder and test probes.
-const MAX_PUBLISHERS: usize = 4;
+// Every topic has one sender by design (the plant publishes states, the controller commands
+// and reports, the supervisor actions), and admitting exactly one makes that structural: a
+// second controller or plant started against a running instance cannot publish at all, so two
+// stacks can never drive one robot. Notifiers only wake receivers and keep some headroom.
+const MAX_PUBLISHERS: usize = 1;
+const MAX_NOTIFIERS: usize = 4;
 const MAX_SUBSCRIBERS: usize = 8;
 const MAX_NODES: usize = 32;
 
@@ -207,7 +233,7 @@ fn open_event(
     let name = shared_types::Topics::event_of(topic);
     node.service_builder(&service_name(&name)?)
         .event()
-        .max_notifiers(MAX_PUBLISHERS)
+        .max_notifiers(MAX_NOTIFIERS)
         .max_listeners(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .open_or_create()
@@ -262,11 +288,12 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
             .publisher_builder()
             .create()
             .map_err(|e| {
-                let why = port_hint(
-                    matches!(e, PublisherCreateError::ExceedsMaxSupportedPublishers),
-                    MAX_PUBLISHERS,
-                    "publishers",
-                );
+                let why = matches!(e, PublisherCreateError::ExceedsMaxSupportedPublishers).then(|| {
+                    "another process publishes on it already, and a topic admits one publisher: \
+                     a stack of this instance is running, or a process of an earlier run of it \
+                     is still alive"
+                        .to_string()
+                });
                 failure(
                     e,
                     format!("cannot create a publisher on topic `{topic}`"),
@@ -279,7 +306,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
             .map_err(|e| {
                 let why = port_hint(
                     matches!(e, NotifierCreateError::ExceedsMaxSupportedNotifiers),
-                    MAX_PUBLISHERS,
+                    MAX_NOTIFIERS,
                     "notifiers",
                 );
                 failure(
@@ -483,7 +510,7 @@ pub enum Liveness {
 pub fn liveness(role: &str, instance: &str) -> Result<Liveness> {
     let wanted = format!("{role}@{instance}");
     let mut found = Liveness::Absent;
-    Node::<Service>::list(config(), |state| {
+    Node::<Service>::list(config()?, |state| {
         let (name, status) = match &state {
             NodeState::Alive(view) => (
                 view.details().as_ref().map(|d| d.name().to_string()),
@@ -509,7 +536,7 @@ pub fn liveness(role: &str, instance: &str) -> Result<Liveness> {
 /// `kill -9` needs no manual cleanup. Returns how many dead nodes were cleaned.
 pub fn clean_up_dead_nodes() -> Result<usize> {
     let mut dead = Vec::new();
-    Node::<Service>::list(config(), |state| {
+    Node::<Service>::list(config()?, |state| {
         if let NodeState::Dead(view) = state {
             dead.push(view);
         }
@@ -576,25 +603,22 @@ mod tests {
     }
 
     #[test]
-    fn a_full_topic_names_the_port_and_the_limit_without_blaming_a_revision() {
+    fn a_topic_admits_one_publisher_and_a_second_is_told_why() {
         let inst = instance("full");
-        let node = node("a", &inst).unwrap();
+        let first = node("a", &inst).unwrap();
+        let second = node("b", &inst).unwrap();
         let topic = format!("pushstack/{inst}/twist_command");
-        let _senders: Vec<_> = (0..MAX_PUBLISHERS)
-            .map(|_| Outbox::<TwistCommand>::open(&node, &topic, TopicKind::Cyclic).unwrap())
-            .collect();
-        let Err(e) = Outbox::<TwistCommand>::open(&node, &topic, TopicKind::Cyclic) else {
-            panic!("more publishers than the topic admits");
+        let _sender = Outbox::<TwistCommand>::open(&first, &topic, TopicKind::Cyclic).unwrap();
+        // From another node, as a second controller would be.
+        let Err(e) = Outbox::<TwistCommand>::open(&second, &topic, TopicKind::Cyclic) else {
+            panic!("a second publisher joined the topic");
         };
         let text = format!("{e:#}");
         assert!(
             text.starts_with(&format!("cannot create a publisher on topic `{topic}`")),
             "{text}"
         );
-        assert!(
-            text.contains(&format!("the {MAX_PUBLISHERS} publishers")),
-            "{text}"
-        );
+        assert!(text.contains("a topic admits one publisher"), "{text}");
         assert!(text.contains("ExceedsMaxSupportedPublishers"), "{text}");
         assert!(!text.contains("revision"), "{text}");
         assert!(e.downcast_ref::<PublisherCreateError>().is_some());

@@ -9,6 +9,7 @@ pub mod clock;
 pub mod gate;
 pub mod ipc;
 pub mod logging;
+pub mod paths;
 pub mod plant;
 pub mod rt;
 pub mod service;
