@@ -25,7 +25,8 @@ use shared_types::schema::{default_task, load_task_file, ResolvedTask};
 use shared_types::Topics;
 
 use crate::children::{self, own_pid, with_defaults, Placement};
-use crate::launch::{fresh_instance, own_executable, run_dir, Services};
+use crate::claim::claim_instance;
+use crate::launch::{fresh_instance, own_executable, Services};
 use crate::run::{run, RunOptions};
 use crate::sequencer::{Step, Then, Verdict};
 use crate::stack::Stack;
@@ -251,8 +252,9 @@ fn bench(
 ) -> Result<BenchReport> {
     let exe = own_executable()?;
     let instance = fresh_instance();
-    let dir = run_dir(&instance);
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    // The bench's scratch files live in its claimed run directory, removed with the claim.
+    let claim = claim_instance(&instance)?;
+    let dir = claim.dir().to_path_buf();
     let mut notes = Vec::new();
     if cores.is_shared() && matches!(args.wait, WaitStrategy::Spin | WaitStrategy::SpinEvent) {
         notes.push(
@@ -322,7 +324,7 @@ fn bench(
         Ok(report)
     })();
     load.stop_all(Duration::from_secs(2));
-    std::fs::remove_dir_all(&dir).ok();
+    drop(claim);
     result
 }
 
@@ -557,6 +559,7 @@ fn lockstep_speed(task: &ResolvedTask, exe: &Path) -> Result<LockstepSpeed> {
             cpu: None,
             record: None,
             plant: crate::run::PlantChoice::Sim,
+            start_step: crate::health::DEFAULT_START_STEP,
         },
     )?;
     Ok(LockstepSpeed {

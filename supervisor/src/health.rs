@@ -25,8 +25,23 @@ pub enum Fault {
         /// Which service.
         service: &'static str,
     },
+    /// A start-up step did not happen within its bound.
+    StartTimedOut {
+        /// Which step.
+        step: StartStep,
+        /// Its bound, s.
+        seconds: f64,
+    },
     /// The plant published no new state for this long.
     PlantSilent {
+        /// How long, ms.
+        millis: u128,
+    },
+    /// The plant waits for the controller's answer to its newest state (lockstep), and has
+    /// for this long.
+    ControllerStalled {
+        /// The state waiting for its answer.
+        state: u64,
         /// How long, ms.
         millis: u128,
     },
@@ -57,7 +72,18 @@ impl fmt::Display for Fault {
         match self {
             Fault::Exited { service, status } => write!(f, "the {service} exited unexpectedly ({status})"),
             Fault::NodeDead { service } => write!(f, "the {service}'s iceoryx2 node is dead (its process died)"),
+            Fault::StartTimedOut { step: StartStep::FirstState, seconds } => {
+                write!(f, "the plant published no first state within {seconds} s of its launch")
+            }
+            Fault::StartTimedOut { step: StartStep::FirstCommand, seconds } => write!(
+                f,
+                "the controller sent no command within {seconds} s of the plant's first state"
+            ),
             Fault::PlantSilent { millis } => write!(f, "the plant published no new state for {millis} ms"),
+            Fault::ControllerStalled { state, millis } => write!(
+                f,
+                "the controller has not answered the plant's state {state} for {millis} ms"
+            ),
             Fault::ControllerLagging { cycles } => {
                 write!(f, "the controller has not answered the plant for {cycles} cycles")
             }
@@ -71,14 +97,28 @@ impl fmt::Display for Fault {
     }
 }
 
+/// The steps of a start that the watch times, each with its own bound (the recorder's, which
+/// comes before the plant, is timed where it is waited for).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StartStep {
+    /// The plant's first state, after its launch.
+    FirstState,
+    /// The controller's first command, after the first state.
+    FirstCommand,
+}
+
+/// How long each start-up step may take unless the user says otherwise.
+pub const DEFAULT_START_STEP: Duration = Duration::from_secs(10);
+
 /// Limits of the watch, per clock mode.
 #[derive(Debug, Clone, Copy)]
 pub struct Limits {
     /// Longest silence of the state stream.
     pub state_silence: Duration,
-    /// Longest wait for the first state: starting the services (the recorder first, if any;
-    /// the physics world, memory locking, an FRI link's first measurement) is no cycle.
-    pub startup_silence: Duration,
+    /// Longest wait for each start-up step: the plant's first state after its launch (the
+    /// physics world, memory locking, an FRI link's first measurement are no cycle), and the
+    /// controller's first command after that state.
+    pub start_step: Duration,
     /// Largest lag of the command stream behind the state stream, cycles.
     pub command_lag: u64,
     /// How often the node registry is consulted (it costs a directory listing).
@@ -93,13 +133,13 @@ impl Limits {
         match clock {
             ClockMode::Realtime => Self {
                 state_silence: Duration::from_millis(200),
-                startup_silence: Duration::from_secs(10),
+                start_step: DEFAULT_START_STEP,
                 command_lag: 20,
                 liveness_period: Duration::from_millis(100),
             },
             ClockMode::Lockstep => Self {
                 state_silence: Duration::from_secs(10),
-                startup_silence: Duration::from_secs(10),
+                start_step: DEFAULT_START_STEP,
                 command_lag: 20,
                 liveness_period: Duration::from_millis(100),
             },
@@ -124,6 +164,10 @@ pub struct Watch {
     last_command: Option<TwistCommand>,
     last_change: Instant,
     last_liveness: Instant,
+    /// When the plant was launched: its first state is due within a start step of it.
+    armed_at: Instant,
+    /// When the first state came: the controller's first command is due within a start step.
+    first_state_at: Option<Instant>,
 }
 
 impl Watch {
@@ -149,7 +193,20 @@ impl Watch {
             last_command: None,
             last_change: Instant::now(),
             last_liveness: Instant::now(),
+            armed_at: Instant::now(),
+            first_state_at: None,
         }
+    }
+
+    /// Bound each start-up step by `bound` instead of the clock's default.
+    pub fn set_start_step(&mut self, bound: Duration) {
+        self.limits.start_step = bound;
+    }
+
+    /// Start the wait for the plant's first state: called when the plant is launched, so that
+    /// the services started before it (the recorder) do not spend its time.
+    pub fn arm(&mut self) {
+        self.armed_at = Instant::now();
     }
 
     /// Read the newest samples.
@@ -158,6 +215,7 @@ impl Watch {
             if self.last_state.is_none_or(|s| s.seq != state.seq) {
                 self.last_change = Instant::now();
             }
+            self.first_state_at.get_or_insert_with(Instant::now);
             self.last_state = Some(state);
         }
         if let Some(command) = self.commands.latest()? {
@@ -181,12 +239,34 @@ impl Watch {
     /// whose nodes must be alive.
     pub fn check(&mut self, services: &[&'static str]) -> Result<Option<Fault>> {
         self.poll()?;
-        let silence = self.last_change.elapsed();
-        let limit = match self.last_state {
-            Some(_) => self.limits.state_silence,
-            None => self.limits.startup_silence,
+        let start_step = self.limits.start_step;
+        let Some(first_state_at) = self.first_state_at else {
+            if self.armed_at.elapsed() > start_step {
+                return Ok(Some(Fault::StartTimedOut {
+                    step: StartStep::FirstState,
+                    seconds: start_step.as_secs_f64(),
+                }));
+            }
+            return self.check_liveness(services);
         };
-        if silence > limit {
+        if self.last_command.is_none() && first_state_at.elapsed() > start_step {
+            return Ok(Some(Fault::StartTimedOut {
+                step: StartStep::FirstCommand,
+                seconds: start_step.as_secs_f64(),
+            }));
+        }
+        let silence = self.last_change.elapsed();
+        if silence > self.limits.state_silence {
+            // A lockstep plant stands still while its newest state waits for an answer: then
+            // the silence is the controller's.
+            if let (Some(state), Some(command)) = (self.last_state, self.last_command) {
+                if command.answers_state < state.seq {
+                    return Ok(Some(Fault::ControllerStalled {
+                        state: state.seq,
+                        millis: silence.as_millis(),
+                    }));
+                }
+            }
             return Ok(Some(Fault::PlantSilent {
                 millis: silence.as_millis(),
             }));
@@ -202,6 +282,11 @@ impl Watch {
                 }));
             }
         }
+        self.check_liveness(services)
+    }
+
+    /// Now and then: is every one of `services`' nodes alive?
+    fn check_liveness(&mut self, services: &[&'static str]) -> Result<Option<Fault>> {
         if self.last_liveness.elapsed() >= self.limits.liveness_period {
             self.last_liveness = Instant::now();
             for service in services {
@@ -234,6 +319,26 @@ mod tests {
         assert!(Fault::NodeDead { service: "plant" }
             .to_string()
             .contains("plant"));
+    }
+
+    #[test]
+    fn a_start_step_that_runs_out_names_itself_and_its_bound() {
+        let state = Fault::StartTimedOut {
+            step: StartStep::FirstState,
+            seconds: 2.5,
+        };
+        assert_eq!(
+            state.to_string(),
+            "the plant published no first state within 2.5 s of its launch"
+        );
+        let command = Fault::StartTimedOut {
+            step: StartStep::FirstCommand,
+            seconds: 10.0,
+        };
+        assert_eq!(
+            command.to_string(),
+            "the controller sent no command within 10 s of the plant's first state"
+        );
     }
 
     #[test]

@@ -26,6 +26,11 @@ pub struct Service {
     exited: Option<ExitStatus>,
 }
 
+/// How long the recorder may take to finish its file after SIGTERM: it drains its buffers and
+/// writes the MCAP summary, which a loaded machine can stretch to seconds. Killed sooner, the
+/// recording would be cut short.
+pub const RECORDER_GRACE: Duration = Duration::from_secs(15);
+
 /// All launched services. Dropping it terminates whatever still runs.
 #[derive(Default)]
 pub struct Services {
@@ -75,8 +80,9 @@ impl Services {
             .map(|s| s.child.id())
     }
 
-    /// Ask every service to stop (SIGTERM), wait up to `grace`, then kill what is left.
-    /// Returns the names of services that had to be killed.
+    /// Ask every service to stop (SIGTERM), wait up to `grace` (the recorder up to
+    /// [`RECORDER_GRACE`]), then kill what is left. Returns the names of services that had to
+    /// be killed.
     pub fn stop_all(&mut self, grace: Duration) -> Vec<&'static str> {
         for service in &self.list {
             if service.exited.is_none() {
@@ -84,9 +90,14 @@ impl Services {
                 unsafe { libc::kill(service.child.id() as libc::pid_t, libc::SIGTERM) };
             }
         }
-        let deadline = Instant::now() + grace;
+        let asked = Instant::now();
         let mut killed = Vec::new();
         for service in &mut self.list {
+            let deadline = asked
+                + match service.name {
+                    "recorder" => grace.max(RECORDER_GRACE),
+                    _ => grace,
+                };
             while service.exited.is_none() {
                 match service.child.try_wait() {
                     Ok(Some(status)) => service.exited = Some(status),
@@ -122,9 +133,4 @@ pub fn fresh_instance() -> String {
         .map(|d| d.subsec_nanos())
         .unwrap_or(0);
     format!("{}-{:08x}", std::process::id(), nanos)
-}
-
-/// The run directory of an instance (resolved task file, traces).
-pub fn run_dir(instance: &str) -> PathBuf {
-    std::env::temp_dir().join("pushstack").join(instance)
 }

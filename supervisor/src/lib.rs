@@ -9,11 +9,13 @@
 
 pub mod bench;
 pub mod children;
+pub mod claim;
 pub mod health;
 pub mod launch;
 pub mod reproduce;
 pub mod run;
 pub mod sequencer;
+pub mod soak;
 pub mod stack;
 pub mod summary;
 pub mod terminal;
@@ -84,6 +86,10 @@ pub enum Command {
         /// Print only the summary, as JSON.
         #[arg(long)]
         json: bool,
+        /// Bound of each start-up step, s: the recorder coming up, the plant's first state
+        /// after its launch, the controller's first command after that state.
+        #[arg(long, default_value_t = health::DEFAULT_START_STEP.as_secs_f64(), value_parser = parse_start_timeout)]
+        start_timeout: f64,
     },
     /// Draw the figures of a recorded run (PNG): commanded velocities and measured wrench by
     /// phase, and a top view of the paths.
@@ -126,6 +132,10 @@ pub enum Command {
     /// The latency bench: the stack in realtime mode against the bare timer loop, an iceoryx2
     /// ping-pong and the same loop over UDP, as a table and as JSON.
     Bench(bench::BenchArgs),
+    /// Pushes back to back on both clocks with random faults (kill -9 of a service or of the
+    /// supervisor, SIGSTOP, a slow recorder), checking after each trial that the fault was
+    /// named, the robot stopped, nothing was left behind and the next run succeeds.
+    Soak(soak::SoakArgs),
     /// (internal) The simulated plant service.
     #[command(hide = true)]
     Plant(sim_plant::PlantArgs),
@@ -141,6 +151,18 @@ pub enum Command {
     /// (internal) The KRC emulator, with the simulated physics.
     #[command(hide = true, name = "krc-sim")]
     KrcSim(krc_emulator::sim::KrcSimArgs),
+}
+
+/// A start-up bound: positive, finite, at most an hour.
+fn parse_start_timeout(text: &str) -> Result<f64, String> {
+    let seconds: f64 = text
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number of seconds"))?;
+    if seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0 {
+        Ok(seconds)
+    } else {
+        Err(format!("{seconds} s is out of range (0, 3600]"))
+    }
 }
 
 /// The folder of a file (the current one for a bare name).
@@ -196,6 +218,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
             list_files(recorder::read_run(&run).and_then(|r| recorder::export_csv(&r, &dir)))
         }
         Command::Bench(args) => bench::main_with(args),
+        Command::Soak(args) => soak::main_with(args),
         Command::Reproduce {
             scenarios,
             out,
@@ -243,6 +266,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
             krc,
             quiet,
             json,
+            start_timeout,
         } => {
             runtime::logging::init("supervisor");
             runtime::signals::install();
@@ -277,6 +301,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 cpu,
                 record: None,
                 plant: run::PlantChoice::Sim,
+                start_step: std::time::Duration::from_secs_f64(start_timeout),
             };
             let mut options = options;
             if fri {

@@ -11,8 +11,9 @@ use shared_types::schema::ResolvedTask;
 use shared_types::{ActionStatus, UnknownCode};
 
 use crate::children;
+use crate::claim::claim_instance;
 use crate::health::Fault;
-use crate::launch::{fresh_instance, own_executable, run_dir};
+use crate::launch::{fresh_instance, own_executable};
 use crate::sequencer::{Sequencer, Step, Then, Verdict};
 use crate::stack::Stack;
 use crate::summary::{judge, RunRecord, Summary};
@@ -37,6 +38,8 @@ pub struct RunOptions {
     pub record: Option<PathBuf>,
     /// Which plant runs the robot.
     pub plant: PlantChoice,
+    /// Bound of each start-up step (recorder ready, first state, first command).
+    pub start_step: Duration,
 }
 
 /// The plant behind the stack.
@@ -72,14 +75,16 @@ fn free_udp_port() -> Result<u16> {
 pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     let wall_start = Instant::now();
     let instance = options.instance.clone().unwrap_or_else(fresh_instance);
-    let dir = run_dir(&instance);
+    // Refused at once if another stack runs under this name; ours until the run's end.
+    let claim = claim_instance(&instance)?;
     // Whatever a killed stack left in shared memory goes before we start.
     match runtime::ipc::clean_up_dead_nodes() {
         Ok(0) => {}
         Ok(n) => tracing::info!("removed the resources of {n} dead iceoryx2 nodes"),
         Err(e) => tracing::warn!("could not clean up dead iceoryx2 nodes: {e:#}"),
     }
-    let mut stack = Stack::open(task, &instance, &dir, options.clock)?;
+    let mut stack = Stack::open(task, &instance, claim.dir(), options.clock)?;
+    stack.watch.set_start_step(options.start_step);
     let exe = match &options.service_exe {
         Some(exe) => exe.clone(),
         None => own_executable()?,
@@ -119,11 +124,21 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         // A real robot has no ground truth: there the task succeeds when its actions do.
         judge_goal: !matches!(options.plant, PlantChoice::Fri(Some(_))),
         wall_s: wall_start.elapsed().as_secs_f64(),
-        recording: options.record.as_ref().map(|p| p.display().to_string()),
+        recording: options.record.as_ref().map(|p| {
+            if killed.contains(&"recorder") {
+                format!(
+                    "{} (incomplete: the recorder had to be killed)",
+                    p.display()
+                )
+            } else {
+                p.display().to_string()
+            }
+        }),
     };
     let summary = judge(task, record);
-    std::fs::remove_file(stack.task_file()).ok();
-    std::fs::remove_dir(&dir).ok();
+    // The run directory goes with the claim, after the services have stopped.
+    drop(stack);
+    drop(claim);
     Ok(summary)
 }
 
@@ -145,10 +160,16 @@ fn launch(stack: &mut Stack, options: &RunOptions, exe: &Path) -> Result<()> {
     if let Some(path) = &options.record {
         let cpu = children::recorder_cpu(placed.plant.cpu, &cpus);
         stack.launch(exe, &children::recorder(&spec, path, cpu))?;
-        if !recorder::wait_until_ready(&spec.instance, Duration::from_secs(10))? {
-            anyhow::bail!("the recorder did not come up within 10 s");
+        if !recorder::wait_until_ready(&spec.instance, options.start_step)? {
+            anyhow::bail!(
+                "the recorder did not come up within {} s",
+                options.start_step.as_secs_f64()
+            );
         }
     }
+    // The plant's first state is due a start step after its own launch, however long the
+    // recorder took.
+    stack.watch.arm();
     match &options.plant {
         PlantChoice::Sim => {
             let plant = children::plant(&spec, placed.plant, options.trace.clone())?;

@@ -454,9 +454,16 @@ fn a_stalled_controller_in_lockstep_freezes_plant_time_and_changes_nothing() {
         .expect("push started");
     let pid = run.service_pid("controller").expect("controller running");
     signal(pid, libc::SIGSTOP);
-    // A command sent just before the stop may still be answered by one more state.
-    std::thread::sleep(Duration::from_millis(10));
-    let stopped_at = watch.newest_seq().expect("states seen");
+    // A command sent just before the stop may still be answered by one more state, which a
+    // loaded machine may publish late: the stall counts from when the states stood still
+    // for 50 ms.
+    let stopped_at = loop {
+        let seen = watch.newest_seq();
+        std::thread::sleep(Duration::from_millis(50));
+        if watch.newest_seq() == seen {
+            break seen.expect("states seen");
+        }
+    };
     std::thread::sleep(Duration::from_millis(100));
     let after_stall = watch.newest_seq();
     signal(pid, libc::SIGCONT);

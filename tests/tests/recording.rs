@@ -24,8 +24,16 @@ fn a_recorded_run_has_every_channel_and_one_state_per_cycle() {
     let bytes = std::fs::read(&mcap_path).unwrap();
     let mut counts: BTreeMap<String, usize> = BTreeMap::new();
     let mut schemas: BTreeMap<String, (String, String)> = BTreeMap::new();
-    for message in mcap::MessageStream::new(&bytes).unwrap() {
-        let message = message.unwrap();
+    let unreadable = |e: mcap::McapError| -> ! {
+        panic!(
+            "the recording ({} bytes) does not read: {e}\n{}\n{}",
+            bytes.len(),
+            run.stdout(),
+            run.stderr()
+        )
+    };
+    for message in mcap::MessageStream::new(&bytes).unwrap_or_else(|e| unreadable(e)) {
+        let message = message.unwrap_or_else(|e| unreadable(e));
         let leaf = message
             .channel
             .topic

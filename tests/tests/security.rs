@@ -51,10 +51,9 @@ fn shared_memory_of_a_running_stack_is_private_to_its_user() {
         );
     }
     let mut checked = 0;
-    for (name, mode) in files_in("/dev/shm")
-        .into_iter()
-        .chain(files_in("/tmp/iceoryx2"))
-    {
+    for (name, mode) in files_in("/dev/shm").into_iter().chain(files_in(
+        runtime::paths::iceoryx2_dir().unwrap().to_str().unwrap(),
+    )) {
         let base = name.rsplit('/').next().unwrap_or("");
         if !base.starts_with("iox2_") || base.ends_with(".global_mgmt") {
             // The one global management file is iceoryx2's own, shared by every user on

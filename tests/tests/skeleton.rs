@@ -105,6 +105,7 @@ fn two_stacks_run_at_the_same_time_without_interfering() {
                 cpu: None,
                 record: None,
                 plant: supervisor::run::PlantChoice::Sim,
+                start_step: supervisor::health::DEFAULT_START_STEP,
             };
             let task = task.clone();
             std::thread::spawn(move || run(&task, &options).expect("stack runs"))

@@ -82,6 +82,10 @@ pub fn main_with(args: RecorderArgs) -> Result<()> {
         };
         runtime::rt::apply(ROLE, &request);
     }
+    if let Some(delay) = injected_start_delay()? {
+        tracing::warn!("delaying the start by {delay:?} ({START_DELAY_VAR} is set)");
+        std::thread::sleep(delay);
+    }
     let stats = record(&args.instance, &args.out, runtime::signals::stop_requested)?;
     tracing::info!(
         path = %stats.path.display(),
@@ -90,6 +94,22 @@ pub fn main_with(args: RecorderArgs) -> Result<()> {
         "recorded"
     );
     Ok(())
+}
+
+/// Fault injection for the supervisor's start-up tests and the soak: a recorder started with
+/// this variable set to a number of milliseconds waits that long before it opens anything, as
+/// a recorder on a slow disk or a loaded machine would.
+pub const START_DELAY_VAR: &str = "PUSHSTACK_RECORDER_START_DELAY_MS";
+
+fn injected_start_delay() -> Result<Option<Duration>> {
+    let Some(text) = std::env::var_os(START_DELAY_VAR) else {
+        return Ok(None);
+    };
+    let text = text.to_string_lossy();
+    match text.trim().parse::<u64>() {
+        Ok(ms) => Ok(Some(Duration::from_millis(ms))),
+        Err(_) => bail!("{START_DELAY_VAR}=`{text}` is not a number of milliseconds"),
+    }
 }
 
 /// Wait until the recorder of `instance` has opened every subscription, so that a plant
