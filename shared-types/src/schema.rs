@@ -2,8 +2,9 @@
 //!
 //! A *scene* describes the world: table, end-effector, compliant sensor, objects, physics.
 //! A *task* names a scene (inline or as a file), a goal, the velocity limits and the action
-//! sequence. Loading is strict: unknown fields, wrong types, missing fields and out-of-range
-//! values are errors that name the file, the line and the field.
+//! sequence. Loading is strict: unknown fields, wrong types, missing fields, out-of-range
+//! values, arrays of the wrong length, lists beyond their bound and empty files are errors
+//! that name the file, the line and the field. Only regular files are read.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -45,6 +46,94 @@ impl fmt::Display for LoadError {
 }
 
 impl std::error::Error for LoadError {}
+
+/// The most shapes one end-effector or object may have. The richest tool or object of the
+/// scenarios has a dozen or so primitives; every shape is a collider the plant steps each
+/// millisecond, and thousands of them stall it.
+pub const MAX_SHAPES: usize = 64;
+
+/// The most actions one task may have. The scenarios need four or five; a few hundred is
+/// still a sequence a person wrote, more is a generated file gone wrong.
+pub const MAX_ACTIONS: usize = 256;
+
+/// The objects of a scene and of a goal are bounded by [`crate::messages::MAX_OBJECTS`], the
+/// number of poses the plant's ground-truth message carries: an object beyond it could be
+/// neither reported nor judged.
+pub use crate::messages::MAX_OBJECTS;
+
+/// The largest task or scene file read: the scenarios are a few kB, and reading an
+/// unbounded file (a log given by mistake, a huge generated one) whole into memory is not
+/// something a loader should do.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
+/// Fixed-size number arrays, used as `#[serde(with = "exact")]`, that must be written with
+/// exactly their length. Serde's own arrays read the first N elements and the TOML
+/// deserializer does not mind what is left unread, so `position = [0.0, 0.0, 0.3]` for a
+/// position in the plane would run with the third number silently dropped.
+mod exact {
+    use std::fmt;
+
+    use serde::de::{self, IgnoredAny, SeqAccess, Visitor};
+    use serde::ser::SerializeTuple;
+    use serde::{Deserializer, Serializer};
+
+    /// Written as serde writes an array (a tuple of N), so that output is unchanged.
+    pub fn serialize<S: Serializer, const N: usize>(
+        values: &[f64; N],
+        serializer: S,
+    ) -> Result<S::Ok, S::Error> {
+        let mut tuple = serializer.serialize_tuple(N)?;
+        for value in values {
+            tuple.serialize_element(value)?;
+        }
+        tuple.end()
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(
+        deserializer: D,
+    ) -> Result<[f64; N], D::Error> {
+        // A sequence of any length, so that a wrong length is this module's error with the
+        // length found rather than a generic one.
+        deserializer.deserialize_seq(Exact::<N>)
+    }
+
+    struct Exact<const N: usize>;
+
+    fn wrong_length<E: de::Error>(expected: usize, found: usize) -> E {
+        E::custom(format!(
+            "expected exactly {expected} numbers, found {found}"
+        ))
+    }
+
+    impl<'de, const N: usize> Visitor<'de> for Exact<N> {
+        type Value = [f64; N];
+
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            write!(f, "an array of exactly {N} numbers")
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let mut values = [0.0; N];
+            for (found, slot) in values.iter_mut().enumerate() {
+                match seq.next_element::<f64>()? {
+                    Some(value) => *slot = value,
+                    None => return Err(wrong_length(N, found)),
+                }
+            }
+            // The surplus is counted whatever its type, so that the message gives the length
+            // as written: `[0.04, -0.125, 0.03, "x", nan]` is 5 elements, not a type error.
+            let mut found = N;
+            while seq.next_element::<IgnoredAny>()?.is_some() {
+                found += 1;
+            }
+            if found == N {
+                Ok(values)
+            } else {
+                Err(wrong_length(N, found))
+            }
+        }
+    }
+}
 
 // ---------------------------------------------------------------------------------------------
 // Scene
@@ -104,6 +193,7 @@ impl Default for Physics {
 #[serde(deny_unknown_fields)]
 pub struct Table {
     /// Full extents x, y, z, m. The top face lies at z = 0, centred on the origin.
+    #[serde(with = "exact")]
     pub size: [f64; 3],
     /// Coulomb friction coefficient.
     pub friction: f64,
@@ -120,9 +210,10 @@ pub enum Shape {
     /// A box of full extents `size`.
     Box {
         /// Full extents x, y, z, m.
+        #[serde(with = "exact")]
         size: [f64; 3],
         /// Centre relative to the owner's frame, m.
-        #[serde(default)]
+        #[serde(default, with = "exact")]
         offset: [f64; 3],
         /// Turn about the owner's z axis, degrees (for walls of rings and arms of stars).
         #[serde(default, skip_serializing_if = "is_zero")]
@@ -133,7 +224,7 @@ pub enum Shape {
         /// m.
         radius: f64,
         /// Centre relative to the owner's frame, m.
-        #[serde(default)]
+        #[serde(default, with = "exact")]
         offset: [f64; 3],
     },
     /// An upright cylinder (axis along z).
@@ -143,7 +234,7 @@ pub enum Shape {
         /// Full height, m.
         height: f64,
         /// Centre relative to the owner's frame, m.
-        #[serde(default)]
+        #[serde(default, with = "exact")]
         offset: [f64; 3],
     },
 }
@@ -175,6 +266,7 @@ pub struct EndEffector {
     #[serde(default)]
     pub friction_combine: FrictionCombine,
     /// Initial TCP position in the world, m.
+    #[serde(with = "exact")]
     pub start_position: [f64; 3],
     /// Initial yaw of the tool frame about world z, degrees. At 0 the push direction
     /// (tool y) is world +y.
@@ -190,12 +282,16 @@ pub struct EndEffector {
 #[serde(deny_unknown_fields, default)]
 pub struct Sensor {
     /// N/m along tool x, y, z.
+    #[serde(with = "exact")]
     pub linear_stiffness: [f64; 3],
     /// N·m/rad about tool x, y, z.
+    #[serde(with = "exact")]
     pub angular_stiffness: [f64; 3],
     /// N·s/m along tool x, y, z.
+    #[serde(with = "exact")]
     pub linear_damping: [f64; 3],
     /// N·m·s/rad about tool x, y, z.
+    #[serde(with = "exact")]
     pub angular_damping: [f64; 3],
     /// Height of the sensor origin above the TCP, m.
     pub height_above_tcp: f64,
@@ -209,10 +305,13 @@ pub struct Sensor {
 #[serde(deny_unknown_fields, default)]
 pub struct SensorErrors {
     /// Constant offset.
+    #[serde(with = "exact")]
     pub bias: [f64; 6],
     /// Offset growth per second (temperature drift).
+    #[serde(with = "exact")]
     pub drift: [f64; 6],
     /// Standard deviation of white Gaussian noise.
+    #[serde(with = "exact")]
     pub noise: [f64; 6],
     /// Seed of the noise, so that lockstep runs stay reproducible.
     pub seed: u64,
@@ -246,6 +345,7 @@ pub struct Object {
     pub friction_combine: FrictionCombine,
     /// Initial position of the object's frame in the world (its shapes rest on the table
     /// when their lowest point is at z = 0), m.
+    #[serde(with = "exact")]
     pub position: [f64; 3],
     /// Initial yaw, degrees.
     #[serde(default)]
@@ -336,6 +436,7 @@ pub struct Goal {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub min_delivered: Option<usize>,
     /// Target position of the object in the plane, m.
+    #[serde(with = "exact")]
     pub position: [f64; 2],
     /// Allowed distance from the target, m.
     #[serde(default = "default_position_tolerance")]
@@ -539,16 +640,112 @@ pub fn parse_scene(text: &str, source: &Path) -> Result<Scene, LoadError> {
     Ok(scene)
 }
 
+/// Read a task or scene file, refusing anything but a regular file of a sane size.
 fn read(path: &Path) -> Result<String, LoadError> {
-    std::fs::read_to_string(path).map_err(|e| LoadError {
+    use std::io::Read;
+
+    let refuse = |message: String| LoadError {
         file: path.to_path_buf(),
         line: None,
         field: String::new(),
-        message: format!("cannot read: {e}"),
-    })
+        message,
+    };
+    // Look before opening: opening a FIFO for reading blocks until a writer appears (for
+    // ever, and deaf to SIGTERM, as the thread sits in open()), and a device such as
+    // /dev/zero never ends. `metadata` follows symlinks, so a link to a file is fine.
+    let metadata = std::fs::metadata(path).map_err(|e| refuse(format!("cannot read: {e}")))?;
+    check_regular(&metadata).map_err(refuse)?;
+    // The path may have been replaced since the look: open without blocking and check what
+    // was opened. O_NONBLOCK changes nothing for the reads of a regular file.
+    let mut file = open_nonblocking(path).map_err(|e| refuse(format!("cannot read: {e}")))?;
+    let metadata = file
+        .metadata()
+        .map_err(|e| refuse(format!("cannot read: {e}")))?;
+    check_regular(&metadata).map_err(refuse)?;
+    check_size(metadata.len()).map_err(refuse)?;
+    let mut bytes = Vec::new();
+    // Bounded even if the file grows while it is read.
+    file.by_ref()
+        .take(MAX_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| refuse(format!("cannot read: {e}")))?;
+    check_size(bytes.len() as u64).map_err(refuse)?;
+    String::from_utf8(bytes).map_err(|e| refuse(format!("cannot read: not UTF-8 text: {e}")))
 }
 
+#[cfg(unix)]
+fn open_nonblocking(path: &Path) -> std::io::Result<std::fs::File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)
+}
+
+#[cfg(not(unix))]
+fn open_nonblocking(path: &Path) -> std::io::Result<std::fs::File> {
+    std::fs::File::open(path)
+}
+
+/// Refuse what is not a regular file, naming what it is.
+fn check_regular(metadata: &std::fs::Metadata) -> Result<(), String> {
+    let kind = metadata.file_type();
+    if kind.is_file() {
+        return Ok(());
+    }
+    let what = if kind.is_dir() {
+        "a directory"
+    } else {
+        special_kind(&kind)
+    };
+    Err(format!("is {what}, not a regular file"))
+}
+
+#[cfg(unix)]
+fn special_kind(kind: &std::fs::FileType) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    if kind.is_fifo() {
+        "a FIFO"
+    } else if kind.is_char_device() {
+        "a character device"
+    } else if kind.is_block_device() {
+        "a block device"
+    } else if kind.is_socket() {
+        "a socket"
+    } else {
+        "a special file"
+    }
+}
+
+#[cfg(not(unix))]
+fn special_kind(_: &std::fs::FileType) -> &'static str {
+    "a special file"
+}
+
+fn check_size(bytes: u64) -> Result<(), String> {
+    if bytes <= MAX_FILE_BYTES {
+        Ok(())
+    } else {
+        Err(format!(
+            "is larger than {MAX_FILE_BYTES} bytes, too large for a task or scene file"
+        ))
+    }
+}
+
+/// The field an empty file's error names: the file has no field to point at.
+pub const WHOLE_FILE: &str = "(file)";
+
 fn deserialize<T: serde::de::DeserializeOwned>(text: &str, source: &Path) -> Result<T, LoadError> {
+    // Said plainly, rather than as the first missing field with no line (the error serde
+    // would give): an empty file is usually a path mix-up or a write that did not happen.
+    if is_blank(text) {
+        return Err(LoadError {
+            file: source.to_path_buf(),
+            line: Some(1),
+            field: WHOLE_FILE.to_string(),
+            message: "the file is empty".to_string(),
+        });
+    }
     toml::from_str(text).map_err(|e| {
         let line = e.span().map(|span| line_of_offset(text, span.start));
         LoadError {
@@ -557,6 +754,14 @@ fn deserialize<T: serde::de::DeserializeOwned>(text: &str, source: &Path) -> Res
             field: field_of_span(text, e.span()),
             message: e.message().trim().to_string(),
         }
+    })
+}
+
+/// Whether the text holds nothing but blank lines and comments.
+fn is_blank(text: &str) -> bool {
+    text.lines().all(|line| {
+        let line = line.trim();
+        line.is_empty() || line.starts_with('#')
     })
 }
 
@@ -651,6 +856,15 @@ fn check_positive(value: f64, hi: f64, path: String, unit: &str) -> Result<(), I
     )
 }
 
+/// A list of at most `max` entries, `what` naming them in the message.
+fn check_count(len: usize, max: usize, path: String, what: &str) -> Result<(), Issue> {
+    check(
+        len <= max,
+        path,
+        format!("at most {max} {what} are allowed, found {len}"),
+    )
+}
+
 fn check_shape(shape: &Shape, path: &str) -> Result<(), Issue> {
     let (offset, dims): (&[f64; 3], Vec<(f64, &str)>) = match shape {
         Shape::Box {
@@ -727,6 +941,12 @@ fn validate_scene(scene: &Scene, prefix: &str) -> Result<(), Issue> {
         p("end_effector.shapes"),
         "needs at least one shape",
     )?;
+    check_count(
+        ee.shapes.len(),
+        MAX_SHAPES,
+        p("end_effector.shapes"),
+        "shapes",
+    )?;
     for (i, s) in ee.shapes.iter().enumerate() {
         check_shape(s, &p(&format!("end_effector.shapes[{i}]")))?;
     }
@@ -764,11 +984,7 @@ fn validate_scene(scene: &Scene, prefix: &str) -> Result<(), Issue> {
         p("sensor.height_above_tcp"),
         "m",
     )?;
-    check(
-        scene.objects.len() <= crate::messages::MAX_OBJECTS,
-        p("objects"),
-        format!("at most {} objects", crate::messages::MAX_OBJECTS),
-    )?;
+    check_count(scene.objects.len(), MAX_OBJECTS, p("objects"), "objects")?;
     for (i, o) in scene.objects.iter().enumerate() {
         let q = |s: &str| p(&format!("objects[{i}].{s}"));
         check(!o.name.is_empty(), q("name"), "must not be empty")?;
@@ -788,6 +1004,7 @@ fn validate_scene(scene: &Scene, prefix: &str) -> Result<(), Issue> {
             q("shapes"),
             "needs at least one shape",
         )?;
+        check_count(o.shapes.len(), MAX_SHAPES, q("shapes"), "shapes")?;
         for (j, s) in o.shapes.iter().enumerate() {
             check_shape(s, &q(&format!("shapes[{j}]")))?;
         }
@@ -842,10 +1059,11 @@ fn validate_task(task: &Task) -> Result<(), Issue> {
         "goal",
         "give either `object = \"...\"` or `objects = [...]`",
     )?;
-    check(
-        g.objects.len() <= crate::messages::MAX_OBJECTS,
-        "goal.objects",
-        format!("at most {} objects", crate::messages::MAX_OBJECTS),
+    check_count(
+        g.objects.len(),
+        MAX_OBJECTS,
+        "goal.objects".into(),
+        "objects",
     )?;
     if let Some(n) = g.min_delivered {
         check(
@@ -872,6 +1090,7 @@ fn validate_task(task: &Task) -> Result<(), Issue> {
         "actions",
         "needs at least one action",
     )?;
+    check_count(task.actions.len(), MAX_ACTIONS, "actions".into(), "actions")?;
     let vmax = l.max_linear_speed;
     for (i, action) in task.actions.iter().enumerate() {
         let q = |s: &str| format!("actions[{i}].{s}");
@@ -1178,6 +1397,462 @@ mod tests {
         let e = load_task_file(&dir.join("task.toml")).unwrap_err();
         assert!(e.file.ends_with("scene.toml"), "{e}");
         assert_eq!(e.field, "end_effector.mass");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// The 1-based line of the first line of `text` that contains `needle`.
+    fn line_with(text: &str, needle: &str) -> usize {
+        text.lines()
+            .position(|l| l.contains(needle))
+            .unwrap_or_else(|| panic!("no `{needle}` in the text"))
+            + 1
+    }
+
+    fn replaced(from: &str, to: &str) -> String {
+        assert!(
+            DEFAULT_TASK_TOML.contains(from),
+            "default task has no `{from}`"
+        );
+        DEFAULT_TASK_TOML.replacen(from, to, 1)
+    }
+
+    /// Every fixed-size array field, written one element too long (and one with a surplus of
+    /// the wrong types): (text to replace, its valid replacement, the over-long one, the key
+    /// the error names, the length, the length written).
+    const OVER_LONG: &[(&str, &str, &str, &str, usize, usize)] = &[
+        (
+            "position = [0.0, 0.3]",
+            "position = [0.0, 0.3]",
+            "position = [0.0, 0.0, 0.3]",
+            "position",
+            2,
+            3,
+        ),
+        (
+            "size = [1.2, 1.2, 0.05]",
+            "size = [1.2, 1.2, 0.05]",
+            "size = [1.2, 1.2, 0.05, 1.0]",
+            "size",
+            3,
+            4,
+        ),
+        (
+            "start_position = [0.04, -0.125, 0.03]",
+            "start_position = [0.04, -0.125, 0.03]",
+            "start_position = [0.04, -0.125, 0.03, \"x\", nan]",
+            "start_position",
+            3,
+            5,
+        ),
+        (
+            "size = [0.15, 0.02, 0.04]",
+            "size = [0.15, 0.02, 0.04]",
+            "size = [0.15, 0.02, 0.04, 0.0]",
+            "shapes",
+            3,
+            4,
+        ),
+        (
+            "offset = [0.0, 0.0, 0.02]",
+            "offset = [0.0, 0.0, 0.02]",
+            "offset = [0.0, 0.0, 0.02, 0.0]",
+            "shapes",
+            3,
+            4,
+        ),
+        (
+            "{ shape = \"box\", size = [0.2, 0.15, 0.1], offset = [0.0, 0.0, 0.05] }",
+            "{ shape = \"sphere\", radius = 0.05, offset = [0.0, 0.0, 0.05] }",
+            "{ shape = \"sphere\", radius = 0.05, offset = [0.0, 0.0, 0.05, 0.0] }",
+            "shapes",
+            3,
+            4,
+        ),
+        (
+            "{ shape = \"box\", size = [0.2, 0.15, 0.1], offset = [0.0, 0.0, 0.05] }",
+            "{ shape = \"cylinder\", radius = 0.05, height = 0.1, offset = [0.0, 0.0, 0.05] }",
+            "{ shape = \"cylinder\", radius = 0.05, height = 0.1, offset = [0, 0, 0.05, 0, 0] }",
+            "shapes",
+            3,
+            5,
+        ),
+        (
+            "linear_stiffness = [2.0e4, 2.0e4, 2.0e3]",
+            "linear_stiffness = [2.0e4, 2.0e4, 2.0e3]",
+            "linear_stiffness = [2.0e4, 2.0e4, 2.0e3, 2.0e3]",
+            "linear_stiffness",
+            3,
+            4,
+        ),
+        (
+            "angular_stiffness = [50.0, 50.0, 50.0]",
+            "angular_stiffness = [50.0, 50.0, 50.0]",
+            "angular_stiffness = [50.0, 50.0, 50.0, 50.0]",
+            "angular_stiffness",
+            3,
+            4,
+        ),
+        (
+            "linear_damping = [200.0, 200.0, 60.0]",
+            "linear_damping = [200.0, 200.0, 60.0]",
+            "linear_damping = [200.0, 200.0, 60.0, 60.0]",
+            "linear_damping",
+            3,
+            4,
+        ),
+        (
+            "angular_damping = [0.5, 0.5, 0.5]",
+            "angular_damping = [0.5, 0.5, 0.5]",
+            "angular_damping = [0.5, 0.5, 0.5, 0.5]",
+            "angular_damping",
+            3,
+            4,
+        ),
+        (
+            "height_above_tcp = 0.05\n",
+            "height_above_tcp = 0.05\n\n[scene.sensor.errors]\nbias = [0, 0, 0, 0, 0, 0]\n",
+            "height_above_tcp = 0.05\n\n[scene.sensor.errors]\nbias = [0, 0, 0, 0, 0, 0, 0]\n",
+            "bias",
+            6,
+            7,
+        ),
+        (
+            "height_above_tcp = 0.05\n",
+            "height_above_tcp = 0.05\n\n[scene.sensor.errors]\ndrift = [0, 0, 0, 0, 0, 0]\n",
+            "height_above_tcp = 0.05\n\n[scene.sensor.errors]\ndrift = [0, 0, 0, 0, 0, 0, 0]\n",
+            "drift",
+            6,
+            7,
+        ),
+        (
+            "height_above_tcp = 0.05\n",
+            "height_above_tcp = 0.05\n\n[scene.sensor.errors]\nnoise = [0, 0, 0, 0, 0, 0]\n",
+            "height_above_tcp = 0.05\n\n[scene.sensor.errors]\nnoise = [0, 0, 0, 0, 0, 0, 0]\n",
+            "noise",
+            6,
+            7,
+        ),
+        (
+            "position = [0.0, 0.0, 0.0]",
+            "position = [0.0, 0.0, 0.0]",
+            "position = [0.0, 0.0, 0.0, 0.0]",
+            "position",
+            3,
+            4,
+        ),
+    ];
+
+    #[test]
+    fn every_over_long_array_is_refused_with_file_line_field_and_length() {
+        for &(from, good, bad, key, n, found) in OVER_LONG {
+            // The valid form loads, so the refusal below is about the length alone.
+            parse_task(&replaced(from, good), Path::new("t.toml"), None)
+                .unwrap_or_else(|e| panic!("`{good}` should load: {e}"));
+            let text = replaced(from, bad);
+            let e = err(&text);
+            let last = bad.trim_end().lines().last().unwrap();
+            let line = line_with(&text, last);
+            assert_eq!(e.line, Some(line), "`{bad}`: {e}");
+            assert_eq!(e.field, key, "`{bad}`: {e}");
+            assert!(
+                e.message
+                    .contains(&format!("expected exactly {n} numbers, found {found}")),
+                "`{bad}`: {e}"
+            );
+            assert!(
+                e.to_string()
+                    .starts_with(&format!("t.toml:{line}: field `{key}`: ")),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_three_reported_over_long_arrays_are_refused() {
+        let goal = err(&replaced(
+            "position = [0.0, 0.3]",
+            "position = [0.0, 0.0, 0.3]",
+        ));
+        assert_eq!(
+            goal.message, "expected exactly 2 numbers, found 3",
+            "{goal}"
+        );
+        let start = err(&replaced(
+            "start_position = [0.04, -0.125, 0.03]",
+            "start_position = [0.04, -0.125, 0.03, \"x\", nan]",
+        ));
+        assert_eq!(start.field, "start_position");
+        assert_eq!(
+            start.message, "expected exactly 3 numbers, found 5",
+            "{start}"
+        );
+        let stiffness = err(&replaced(
+            "linear_stiffness = [2.0e4, 2.0e4, 2.0e3]",
+            "linear_stiffness = [2.0e4, 2.0e4, 2.0e3, 1.0]",
+        ));
+        assert_eq!(stiffness.field, "linear_stiffness");
+        assert_eq!(
+            stiffness.message, "expected exactly 3 numbers, found 4",
+            "{stiffness}"
+        );
+    }
+
+    #[test]
+    fn a_short_array_is_still_refused_with_its_length() {
+        let e = err(&replaced("position = [0.0, 0.3]", "position = [0.3]"));
+        assert_eq!(e.field, "position");
+        assert_eq!(e.message, "expected exactly 2 numbers, found 1", "{e}");
+        let e = err(&replaced("position = [0.0, 0.3]", "position = []"));
+        assert_eq!(e.message, "expected exactly 2 numbers, found 0", "{e}");
+    }
+
+    #[test]
+    fn every_fixed_size_array_field_is_read_exactly_and_tested() {
+        // A new array field must carry `with = "exact"` (serde's arrays would drop a
+        // surplus) and a row in OVER_LONG.
+        let source = include_str!("schema.rs");
+        let lines: Vec<&str> = source.lines().collect();
+        let mut fields = 0;
+        for (i, line) in lines.iter().enumerate() {
+            let field = line.trim_start().trim_start_matches("pub ");
+            let is_field = field.split_once(": [f64; ").is_some_and(|(name, rest)| {
+                name.chars().all(|c| c.is_ascii_lowercase() || c == '_') && rest.ends_with("],")
+            });
+            if is_field {
+                fields += 1;
+                assert!(
+                    lines[i - 1].contains("with = \"exact\""),
+                    "line {}: `{}` is not read with `exact`",
+                    i + 1,
+                    line.trim()
+                );
+            }
+        }
+        assert_eq!(fields, 15, "the array fields counted");
+        assert_eq!(OVER_LONG.len(), fields, "one OVER_LONG row per array field");
+    }
+
+    #[test]
+    fn arrays_are_written_as_before() {
+        let text = toml::to_string(default_task().scene()).unwrap();
+        assert!(text.contains("size = [1.2, 1.2, 0.05]"), "{text}");
+        assert!(
+            text.contains("bias = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]"),
+            "{text}"
+        );
+        assert_eq!(
+            &parse_scene(&text, Path::new("s.toml")).unwrap(),
+            default_task().scene()
+        );
+    }
+
+    fn boxes(n: usize) -> String {
+        let shape = "{ shape = \"box\", size = [0.01, 0.01, 0.01], offset = [0.0, 0.0, 0.005] }";
+        format!("shapes = [{}]", vec![shape; n].join(", "))
+    }
+
+    const TOOL_SHAPES: &str =
+        "shapes = [{ shape = \"box\", size = [0.15, 0.02, 0.04], offset = [0.0, 0.0, 0.02] }]";
+    const BLOCK_SHAPES: &str =
+        "shapes = [{ shape = \"box\", size = [0.2, 0.15, 0.1], offset = [0.0, 0.0, 0.05] }]";
+
+    #[test]
+    fn shapes_are_bounded_per_end_effector_and_per_object() {
+        for (from, field) in [
+            (TOOL_SHAPES, "scene.end_effector.shapes"),
+            (BLOCK_SHAPES, "scene.objects[0].shapes"),
+        ] {
+            let most = replaced(from, &boxes(MAX_SHAPES));
+            parse_task(&most, Path::new("t.toml"), None).unwrap_or_else(|e| panic!("{e}"));
+            let text = replaced(from, &boxes(MAX_SHAPES + 1));
+            let e = err(&text);
+            assert_eq!(e.field, field, "{e}");
+            assert_eq!(e.message, "at most 64 shapes are allowed, found 65", "{e}");
+            assert_eq!(
+                e.line,
+                Some(line_with(&text, &boxes(MAX_SHAPES + 1))),
+                "{e}"
+            );
+        }
+    }
+
+    /// The default task with `extra` more objects, named `o0`, `o1`, ...
+    fn with_objects(extra: usize) -> String {
+        let mut text = DEFAULT_TASK_TOML.to_string();
+        for i in 0..extra {
+            let x = -0.5 + 0.05 * i as f64;
+            text.push_str(&format!(
+                "\n[[scene.objects]]\nname = \"o{i}\"\nmass = 0.1\nfriction = 0.4\n\
+                 position = [{x}, 0.4, 0.0]\n{BLOCK_SHAPES}\n"
+            ));
+        }
+        text
+    }
+
+    #[test]
+    fn objects_are_bounded_in_the_scene_and_in_the_goal() {
+        parse_task(&with_objects(MAX_OBJECTS - 1), Path::new("t.toml"), None)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let e = err(&with_objects(MAX_OBJECTS));
+        assert_eq!(e.field, "scene.objects", "{e}");
+        assert_eq!(e.message, "at most 16 objects are allowed, found 17", "{e}");
+        assert!(e.line.is_some(), "{e}");
+
+        let names = |n: usize| {
+            (0..n)
+                .map(|i| format!("\"o{i}\""))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let text = replaced(
+            "object = \"block\"",
+            &format!("objects = [{}]", names(MAX_OBJECTS + 1)),
+        );
+        let e = err(&text);
+        assert_eq!(e.field, "goal.objects", "{e}");
+        assert_eq!(e.message, "at most 16 objects are allowed, found 17", "{e}");
+        assert_eq!(e.line, Some(line_with(&text, "objects = [")), "{e}");
+    }
+
+    /// The default task with raises appended up to `total` actions.
+    fn with_actions(total: usize) -> String {
+        let mut text = DEFAULT_TASK_TOML.to_string();
+        for _ in default_task().task.actions.len()..total {
+            text.push_str("\n[[actions]]\nkind = \"raise\"\nheight = 0.01\n");
+        }
+        text
+    }
+
+    #[test]
+    fn actions_are_bounded() {
+        let most = parse_task(&with_actions(MAX_ACTIONS), Path::new("t.toml"), None)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(most.task.actions.len(), MAX_ACTIONS);
+        let e = err(&with_actions(MAX_ACTIONS + 1));
+        assert_eq!(e.field, "actions", "{e}");
+        assert_eq!(
+            e.message, "at most 256 actions are allowed, found 257",
+            "{e}"
+        );
+        assert!(e.line.is_some(), "{e}");
+    }
+
+    #[test]
+    fn an_empty_file_is_an_error_at_line_one() {
+        for text in ["", "   \n\t\n\n", "# only a comment\n\n  # and another\n"] {
+            for e in [
+                err(text),
+                parse_scene(text, Path::new("t.toml")).unwrap_err(),
+            ] {
+                assert_eq!(e.line, Some(1), "{text:?}: {e}");
+                assert_eq!(e.field, WHOLE_FILE, "{text:?}: {e}");
+                assert_eq!(
+                    e.to_string(),
+                    "t.toml:1: field `(file)`: the file is empty",
+                    "{text:?}"
+                );
+            }
+        }
+        // A file with a table header is not empty: its error is the missing field.
+        assert!(err("[goal]\n").message.contains("missing field"));
+    }
+
+    /// A fresh directory of its own for one test.
+    fn scratch(name: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("pushstack-schema-{name}-{}", std::process::id()));
+        std::fs::remove_dir_all(&dir).ok();
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    fn mkfifo(path: &Path) {
+        use std::os::unix::ffi::OsStrExt;
+        let c = std::ffi::CString::new(path.as_os_str().as_bytes()).unwrap();
+        // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0, "mkfifo");
+    }
+
+    /// Load `path` on a thread and give up after a few seconds: a loader that opens a FIFO
+    /// blocks in open() until a writer appears.
+    fn load_within_seconds(path: &Path) -> Result<ResolvedTask, LoadError> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let owned = path.to_path_buf();
+        std::thread::spawn(move || tx.send(load_task_file(&owned)).ok());
+        match rx.recv_timeout(std::time::Duration::from_secs(5)) {
+            Ok(result) => result,
+            Err(_) => panic!("loading {} blocked", path.display()),
+        }
+    }
+
+    #[test]
+    fn a_fifo_is_refused_without_blocking() {
+        let dir = scratch("fifo");
+        let fifo = dir.join("task.toml");
+        mkfifo(&fifo);
+        let start = std::time::Instant::now();
+        let e = load_within_seconds(&fifo).unwrap_err();
+        assert!(start.elapsed() < std::time::Duration::from_secs(1));
+        assert_eq!(e.file, fifo);
+        assert_eq!(e.message, "is a FIFO, not a regular file", "{e}");
+        assert_eq!(
+            e.to_string(),
+            format!("{}: is a FIFO, not a regular file", fifo.display())
+        );
+
+        // The same for a scene file a task names.
+        let scene = dir.join("scene.toml");
+        mkfifo(&scene);
+        let mut task = default_task().task;
+        task.scene = None;
+        task.scene_file = Some("scene.toml".into());
+        let task_path = dir.join("named.toml");
+        std::fs::write(&task_path, toml::to_string(&task).unwrap()).unwrap();
+        let e = load_within_seconds(&task_path).unwrap_err();
+        assert_eq!(e.file, scene, "{e}");
+        assert_eq!(e.message, "is a FIFO, not a regular file", "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_directory_and_a_device_are_refused() {
+        let dir = scratch("directory");
+        let e = load_task_file(&dir).unwrap_err();
+        assert_eq!(e.message, "is a directory, not a regular file", "{e}");
+        let e = load_scene_file(&dir).unwrap_err();
+        assert_eq!(e.message, "is a directory, not a regular file", "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+
+        let e = load_within_seconds(Path::new("/dev/null")).unwrap_err();
+        assert_eq!(
+            e.message, "is a character device, not a regular file",
+            "{e}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "/dev/null: is a character device, not a regular file"
+        );
+    }
+
+    #[test]
+    fn a_link_to_a_task_file_loads_and_a_huge_file_is_refused() {
+        let dir = scratch("link");
+        let task = dir.join("task.toml");
+        std::fs::write(&task, DEFAULT_TASK_TOML).unwrap();
+        let link = dir.join("link.toml");
+        std::os::unix::fs::symlink(&task, &link).unwrap();
+        assert_eq!(load_task_file(&link).unwrap().task, default_task().task);
+
+        let mut huge = DEFAULT_TASK_TOML.to_string();
+        while huge.len() as u64 <= MAX_FILE_BYTES {
+            huge.push_str("# padding padding padding padding padding padding padding\n");
+        }
+        std::fs::write(&task, huge).unwrap();
+        let e = load_task_file(&task).unwrap_err();
+        assert!(e.message.contains("too large"), "{e}");
+
+        let e = load_task_file(&dir.join("missing.toml")).unwrap_err();
+        assert!(e.message.starts_with("cannot read: "), "{e}");
         std::fs::remove_dir_all(&dir).ok();
     }
 }
