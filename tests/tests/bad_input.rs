@@ -1,12 +1,13 @@
 //! Bad input reaching the real service processes: non-finite and over-limit commands at the
-//! plant, non-finite states at the controller, and a stranger's message types on a topic.
+//! plant, non-finite states at the controller, a stranger's message types on a topic, and task
+//! files the supervisor must refuse at once.
 
 mod common;
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{scratch, signal, supervisor_exe};
+use common::{default_task_with, scratch, signal, supervisor_exe};
 use iceoryx2::prelude::ZeroCopySend;
 use runtime::ipc::{node, Inbox, Outbox, TopicKind};
 use shared_types::{
@@ -210,4 +211,74 @@ fn a_topic_held_by_another_revision_of_the_types_is_a_clear_error_at_start() {
     assert_eq!(output.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("robot_state"), "{stderr}");
     assert!(stderr.contains("another revision"), "{stderr}");
+}
+
+/// `supervisor run TASK`, killed after `limit`: a task file that must be refused is refused
+/// before anything starts, and a loader that blocks fails the test instead of hanging the
+/// suite. Gives the exit code, the standard error and the time taken.
+fn run_refused(task: &std::path::Path, limit: Duration) -> (Option<i32>, String, Duration) {
+    let start = Instant::now();
+    let mut child = Command::new(supervisor_exe())
+        .arg("run")
+        .arg(task)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start supervisor");
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > limit {
+            child.kill().ok();
+            let output = child.wait_with_output().unwrap();
+            panic!(
+                "`supervisor run {}` still ran after {limit:?}:\n{}",
+                task.display(),
+                String::from_utf8_lossy(&output.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    (output.status.code(), stderr, start.elapsed())
+}
+
+#[test]
+fn a_fifo_given_as_the_task_file_is_refused_without_blocking() {
+    let dir = scratch("fifo-task");
+    let fifo = dir.join("task.toml");
+    let path = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    // SAFETY: `path` is a valid NUL-terminated path that outlives the call.
+    assert_eq!(unsafe { libc::mkfifo(path.as_ptr(), 0o600) }, 0, "mkfifo");
+    let (code, stderr, took) = run_refused(&fifo, Duration::from_secs(10));
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "{}: is a FIFO, not a regular file",
+            fifo.display()
+        )),
+        "{stderr}"
+    );
+    assert!(took < Duration::from_secs(5), "refused only after {took:?}");
+}
+
+#[test]
+fn an_over_long_array_in_the_task_file_is_refused_with_file_line_and_field() {
+    let dir = scratch("over-long-array");
+    let task = dir.join("bad.toml");
+    let text = default_task_with(&[("position = [0.0, 0.3]", "position = [0.0, 0.0, 0.3]")]);
+    std::fs::write(&task, &text).unwrap();
+    let line = text
+        .lines()
+        .position(|l| l == "position = [0.0, 0.0, 0.3]")
+        .unwrap()
+        + 1;
+    let (code, stderr, _) = run_refused(&task, Duration::from_secs(30));
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "bad.toml:{line}: field `position`: expected exactly 2 numbers, found 3"
+        )),
+        "{stderr}"
+    );
 }
