@@ -126,15 +126,19 @@ pub struct Limits {
 }
 
 impl Limits {
-    /// Defaults: realtime publishes every millisecond, so 200 ms of silence or 20 cycles of
-    /// lag are faults; a lockstep plant may stand still while the controller waits for an
-    /// action, and only falls behind at all when the controller stopped answering.
+    /// Defaults: realtime publishes every millisecond, so 200 ms of silence or 100 cycles of
+    /// lag are faults. The plant holds by itself 3 cycles after the last command, so the lag
+    /// limit only decides when a silent controller is called dead: 100 ms is far beyond any
+    /// healthy answer and beyond the stalls a shared virtual machine shows (up to 63 ms
+    /// measured by `supervisor bench`), which must not end a task. A lockstep plant may stand
+    /// still while the controller waits for an action, and only falls behind at all when the
+    /// controller stopped answering.
     pub fn for_clock(clock: ClockMode) -> Self {
         match clock {
             ClockMode::Realtime => Self {
                 state_silence: Duration::from_millis(200),
                 start_step: DEFAULT_START_STEP,
-                command_lag: 20,
+                command_lag: 100,
                 liveness_period: Duration::from_millis(100),
             },
             ClockMode::Lockstep => Self {
@@ -302,6 +306,7 @@ impl Watch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use iceoryx2::node::Node;
 
     #[test]
     fn faults_name_the_service_and_the_cause() {
@@ -338,6 +343,42 @@ mod tests {
         assert_eq!(
             command.to_string(),
             "the controller sent no command within 10 s of the plant's first state"
+        );
+    }
+
+    /// A watch on a fresh instance whose plant never publishes, with start steps of `bound`.
+    fn silent_watch(tag: &str, bound: Duration) -> (Node<runtime::ipc::Service>, Watch) {
+        use runtime::ipc::TopicKind;
+        let instance = format!("health-{tag}-{}", std::process::id());
+        let topics = shared_types::Topics::new(&instance);
+        let node = runtime::ipc::node("watch", &instance).unwrap();
+        let mut watch = Watch::new(
+            Inbox::open(&node, &topics.robot_state(), TopicKind::Cyclic).unwrap(),
+            Inbox::open(&node, &topics.twist_command(), TopicKind::Cyclic).unwrap(),
+            Inbox::open(&node, &topics.object_poses(), TopicKind::Cyclic).unwrap(),
+            Inbox::open(&node, &topics.link_diagnostics(), TopicKind::Cyclic).unwrap(),
+            &instance,
+            Limits::for_clock(ClockMode::Realtime),
+        );
+        watch.set_start_step(bound);
+        (node, watch)
+    }
+
+    #[test]
+    fn the_first_state_is_due_a_start_step_after_the_plant_is_launched_not_before() {
+        let bound = Duration::from_millis(300);
+        let (_node, mut watch) = silent_watch("armed", bound);
+        // Whatever came before the plant's launch (a slow recorder) spends none of its time.
+        std::thread::sleep(Duration::from_millis(400));
+        watch.arm();
+        assert_eq!(watch.check(&[]).unwrap(), None);
+        std::thread::sleep(Duration::from_millis(400));
+        assert_eq!(
+            watch.check(&[]).unwrap(),
+            Some(Fault::StartTimedOut {
+                step: StartStep::FirstState,
+                seconds: 0.3
+            })
         );
     }
 

@@ -134,3 +134,25 @@ pub fn fresh_instance() -> String {
         .unwrap_or(0);
     format!("{}-{:08x}", std::process::id(), nanos)
 }
+
+/// Pids of live processes (this one aside) whose command line, its arguments joined by
+/// spaces, contains `needle`: how the services of an instance are found from outside it.
+pub fn processes_with(needle: &str) -> Vec<i32> {
+    let own = std::process::id() as i32;
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .filter_map(|entry| entry.file_name().to_str()?.parse::<i32>().ok())
+        // Zombies have an empty command line and are not running.
+        .filter(|&pid| pid != own && command_line(pid).contains(needle))
+        .collect()
+}
+
+/// The command line of a process, its arguments joined by spaces ("" once it is gone).
+pub fn command_line(pid: i32) -> String {
+    std::fs::read(format!("/proc/{pid}/cmdline"))
+        .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
+        .unwrap_or_default()
+}

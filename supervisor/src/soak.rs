@@ -454,43 +454,15 @@ impl RunningStack {
 
 /// Pids of live processes of `instance` (the services, given `--instance=NAME`).
 fn processes_of(instance: &str) -> Vec<i32> {
-    let needle = format!("--instance={instance} ");
-    let mut found = Vec::new();
-    let Ok(entries) = std::fs::read_dir("/proc") else {
-        return found;
-    };
-    for entry in entries.flatten() {
-        let Some(pid) = entry
-            .file_name()
-            .to_str()
-            .and_then(|s| s.parse::<i32>().ok())
-        else {
-            continue;
-        };
-        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
-            continue;
-        };
-        // Zombies have an empty command line and are not running.
-        let text = String::from_utf8_lossy(&cmdline).replace('\0', " ");
-        if text.contains(&needle) {
-            found.push(pid);
-        }
-    }
-    found
+    crate::launch::processes_with(&format!("--instance={instance} "))
 }
 
 /// The pid of service `name` of `instance`.
 fn service_pid(instance: &str, name: &str) -> Option<i32> {
     let word = format!(" {name} ");
-    processes_of(instance).into_iter().find(|pid| {
-        std::fs::read(format!("/proc/{pid}/cmdline"))
-            .map(|c| {
-                String::from_utf8_lossy(&c)
-                    .replace('\0', " ")
-                    .contains(&word)
-            })
-            .unwrap_or(false)
-    })
+    processes_of(instance)
+        .into_iter()
+        .find(|pid| crate::launch::command_line(*pid).contains(&word))
 }
 
 /// Entries under `dir`, recursively (0 if it does not exist).

@@ -419,8 +419,8 @@ fn a_stalled_controller_on_the_wall_clock_is_a_fault_and_the_plant_holds() {
     assert!(no_services_left(&instance), "services left running");
     let rows = read_trace(&trace);
     // The plant held during the stall, by itself: from 3 cycles after the last command
-    // (stale_command_cycles) until the supervisor stopped the stack at a lag of 21 cycles, so at
-    // least 18 cycles; a few less may be traced if the stop lands between trace rows.
+    // (stale_command_cycles) until the supervisor stopped the stack at a lag of 101 cycles, so
+    // about 98 cycles; far fewer may be traced if the stop lands between trace rows.
     let stale = |r: &TraceRow| r.status & status::COMMAND_STALE != 0;
     let stall = rows
         .split(|r| !stale(r))

@@ -217,9 +217,11 @@ fn a_slow_recorder_no_longer_fails_the_start_and_a_stuck_one_is_named() {
     let recording = dir.join("run.mcap");
     let recording = recording.to_str().unwrap();
     // The recorder takes 2.5 s to come up; each start step may take 3 s. The plant's wait
-    // for its first state starts at its own launch, so the recorder's time is not its.
+    // for its first state starts at its own launch, so the recorder's time is not its. (The
+    // lockstep clock: this is about the start, and a wall-clock push on a loaded machine may
+    // fail for reasons of its own.)
     let output = Command::new(supervisor_exe())
-        .args(["run", "--clock", "realtime", "--start-timeout", "3"])
+        .args(["run", "--clock", "lockstep", "--start-timeout", "3"])
         .args(["--record", recording])
         .env(recorder::START_DELAY_VAR, "2500")
         .output()
@@ -230,7 +232,7 @@ fn a_slow_recorder_no_longer_fails_the_start_and_a_stuck_one_is_named() {
     assert!(Path::new(recording).exists());
 
     let output = Command::new(supervisor_exe())
-        .args(["run", "--clock", "realtime", "--start-timeout", "1"])
+        .args(["run", "--clock", "lockstep", "--start-timeout", "1"])
         .args(["--record", recording])
         .env(recorder::START_DELAY_VAR, "4000")
         .output()

@@ -94,35 +94,12 @@ fn unique() -> u64 {
 
 /// Pids of live processes whose command line contains `needle`.
 pub fn processes_with(needle: &str) -> Vec<i32> {
-    let mut found = Vec::new();
-    let Ok(entries) = std::fs::read_dir("/proc") else {
-        return found;
-    };
-    for entry in entries.flatten() {
-        let Some(pid) = entry
-            .file_name()
-            .to_str()
-            .and_then(|s| s.parse::<i32>().ok())
-        else {
-            continue;
-        };
-        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
-            continue;
-        };
-        let text = String::from_utf8_lossy(&cmdline).replace('\0', " ");
-        // Zombies have an empty command line and are not running.
-        if text.contains(needle) && pid != std::process::id() as i32 {
-            found.push(pid);
-        }
-    }
-    found
+    supervisor::launch::processes_with(needle)
 }
 
 /// The command line of a process, its arguments separated by spaces ("" once it is gone).
 pub fn command_line(pid: i32) -> String {
-    std::fs::read(format!("/proc/{pid}/cmdline"))
-        .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
-        .unwrap_or_default()
+    supervisor::launch::command_line(pid)
 }
 
 /// A supervisor started in the background, its stdout lines timestamped as they arrive.
