@@ -238,15 +238,24 @@ pub fn recorder(spec: &StackSpec, out: &Path, cpu: Option<usize>) -> RecorderArg
 
 /// The FRI driver, for a robot controller sending to `port`: on this machine (`emulated`,
 /// the KRC emulator) or a KRC of its own.
-pub fn fri_driver(spec: &StackSpec, port: u16, emulated: bool) -> Result<DriverArgs> {
+/// The FRI driver on `port`, listening to the KRC at `krc` (bound to the local address that
+/// routes to it), or to the emulator on loopback when there is none.
+pub fn fri_driver(spec: &StackSpec, krc: Option<IpAddr>, port: u16) -> Result<DriverArgs> {
     let mut service = spec.service();
     service.rt_priority = PLANT_PRIORITY;
     // The emulator runs here: see `realtime_placements` on the idle states.
-    service.keep_idle_states = emulated;
+    service.keep_idle_states = krc.is_none();
     let mut args: DriverArgs = with_defaults(service.to_args())?;
     args.port = port;
-    if emulated {
-        args.bind = IpAddr::V4(Ipv4Addr::LOCALHOST);
+    match krc {
+        Some(krc) => {
+            args.krc = krc;
+            args.bind = None;
+        }
+        None => {
+            args.krc = IpAddr::V4(Ipv4Addr::LOCALHOST);
+            args.bind = Some(IpAddr::V4(Ipv4Addr::LOCALHOST));
+        }
     }
     Ok(args)
 }
@@ -312,7 +321,7 @@ mod tests {
             panic!("not the recorder")
         };
         assert_eq!(format!("{parsed:?}"), format!("{recorder:?}"));
-        let driver = fri_driver(&spec, 49_001, true).unwrap();
+        let driver = fri_driver(&spec, None, 49_001).unwrap();
         let Command::FriDriver(parsed) = through_cli(&driver) else {
             panic!("not the driver")
         };
@@ -344,6 +353,9 @@ mod tests {
             "--lenient-quality",
             "--drop-start=100",
             "--drop-count=5",
+            "--drives-off-at=600",
+            "--drives-off-for=300",
+            "--local-ip=127.0.0.3",
             "--corrupt-prob=0.01",
             "--latency-ms=0.4",
             "--jitter-ms=0.2",
@@ -399,9 +411,12 @@ mod tests {
         let real = realtime_placements(&split, &PlantChoice::Fri(krc));
         assert_eq!(real.controller.wait, Some(EVENT_WAIT));
         assert!(!real.controller.keep_idle_states);
-        let driver = fri_driver(&spec(ClockMode::Realtime), 1, false).unwrap();
+        let lab_krc = "192.168.0.20".parse().unwrap();
+        let driver = fri_driver(&spec(ClockMode::Realtime), Some(lab_krc), 1).unwrap();
         assert!(!driver.service.keep_idle_states);
         assert_eq!(driver.service.rt_priority, PLANT_PRIORITY);
+        // Listening to the lab's KRC, bound where the route to it leaves this computer.
+        assert_eq!((driver.krc, driver.bind), (lab_krc, None));
     }
 
     #[test]

@@ -181,7 +181,8 @@ fn launch(stack: &mut Stack, options: &RunOptions, exe: &Path) -> Result<()> {
                 Some(addr) => addr.port(),
                 None => free_udp_port()?,
             };
-            stack.launch(exe, &children::fri_driver(&spec, port, emulated)?)?;
+            let krc_ip = krc.map(|addr| addr.ip());
+            stack.launch(exe, &children::fri_driver(&spec, krc_ip, port)?)?;
             if emulated {
                 stack.launch(exe, &children::krc_sim(&spec, port)?)?;
             }

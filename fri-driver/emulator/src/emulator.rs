@@ -86,6 +86,22 @@ pub struct Counters {
     pub truncated_sent: u64,
     /// Times command mode was entered.
     pub command_entries: u64,
+    /// Answers not executed because the drives were off.
+    pub unpowered_answers: u64,
+    /// Times the drives came back on.
+    pub power_returns: u64,
+}
+
+/// How far the first command executed after the drives came back on asked the arm to go from
+/// where it stood: what a remote that kept commanding while the power was off makes it jump.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PowerOnStep {
+    /// The cycle it was executed in.
+    pub cycle: u64,
+    /// Distance of the commanded flange from the measured one, m.
+    pub position_m: f64,
+    /// Rotation between them, rad.
+    pub rotation_rad: f64,
 }
 
 /// An encoded measurement ready to send, possibly damaged by fault injection.
@@ -164,6 +180,11 @@ pub struct KrcEmulator {
     wrench: [f64; 6],
     krl_out: KrlData,
     counters: Counters,
+    /// The drives are off by fault injection this cycle.
+    drives_cut: bool,
+    /// The drives came back on and no command has been executed since.
+    power_returned: bool,
+    power_on_steps: Vec<PowerOnStep>,
 }
 
 impl KrcEmulator {
@@ -198,6 +219,9 @@ impl KrcEmulator {
             wrench: [0.0; 6],
             krl_out: KrlData::default(),
             counters: Counters::default(),
+            drives_cut: false,
+            power_returned: false,
+            power_on_steps: Vec::new(),
             config,
         })
     }
@@ -230,12 +254,23 @@ impl KrcEmulator {
         self.last_time_s = Some(now_s);
 
         self.close_previous_cycle();
+        let was_cut = self.drives_cut;
+        self.drives_cut = self
+            .config
+            .faults
+            .drives_off
+            .is_some_and(|cut| cut.covers(self.cycle));
+        if was_cut && !self.drives_cut {
+            self.counters.power_returns += 1;
+            self.power_returned = true;
+        }
         let answer = self.answer.take();
         match self.state {
             InterfaceState::Monitor => self.monitor_cycle(answer, now_s),
             InterfaceState::Command => self.command_cycle(answer, now_s),
         }
-        if self.fault.is_none() {
+        // Without power the arm stands on its brakes.
+        if self.fault.is_none() && !self.drives_cut {
             self.q = follow(&self.q, &self.setpoint, &self.caps, dt_s);
         }
         if let Some(wrench) = environment(&self.q.into()) {
@@ -390,9 +425,14 @@ impl KrcEmulator {
         self.strategy
     }
 
-    /// Whether the drives are powered (no fault pending).
+    /// The first command executed after each return of the drives' power.
+    pub fn power_on_steps(&self) -> &[PowerOnStep] {
+        &self.power_on_steps
+    }
+
+    /// Whether the drives are powered (no fault pending, no power cut).
     pub fn drives_powered(&self) -> bool {
-        self.fault.is_none()
+        self.fault.is_none() && !self.drives_cut
     }
 
     /// The fault pending acknowledgement, if any.

@@ -135,6 +135,28 @@ pub struct FaultConfig {
     pub truncate_msr: Schedule,
     /// Length of a cut-short measurement, bytes (less than the full 916).
     pub truncated_len: usize,
+    /// The drives switched off for a while, the interface staying where it is.
+    pub drives_off: Option<PowerCut>,
+}
+
+/// The drives switched off for `cycles` cycles from `start_cycle` on, then on again, while the
+/// interface keeps its state: an enabling switch let go in command mode. The KRC then reports
+/// `robot.power` 0 in the command state, the arm stands on its brakes, and commands are not
+/// executed until the power returns; a remote that kept integrating meanwhile would make the
+/// arm jump to where it had integrated to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PowerCut {
+    /// First cycle without power.
+    pub start_cycle: u64,
+    /// How many cycles it lasts.
+    pub cycles: u64,
+}
+
+impl PowerCut {
+    /// Whether the drives are off in `cycle`.
+    pub fn covers(&self, cycle: u64) -> bool {
+        cycle >= self.start_cycle && cycle - self.start_cycle < self.cycles
+    }
 }
 
 impl Default for FaultConfig {
@@ -148,6 +170,7 @@ impl Default for FaultConfig {
             corruption: Corruption::DatagramId,
             truncate_msr: Schedule::Never,
             truncated_len: MSR_SIZE / 2,
+            drives_off: None,
         }
     }
 }

@@ -40,12 +40,13 @@ pub use config::{
     TcpWrenchFrame, MAX_CYCLE_MS, MIN_CYCLE_MS,
 };
 pub use emulator::{
-    Counters, InvalidWrench, KrcEmulator, MsrDatagram, RejectedCommand, DRIVES_POWERED,
-    DRIVE_TEMPERATURE_C, MAX_WRENCH,
+    Counters, InvalidWrench, KrcEmulator, MsrDatagram, PowerOnStep, RejectedCommand,
+    DRIVES_POWERED, DRIVE_TEMPERATURE_C, MAX_WRENCH,
 };
 pub use fallback::{Fallback, FallbackReason};
 pub use faults::{
-    Corruption, FaultConfig, Schedule, XorShift64, CORRUPT_DATAGRAM_ID, CORRUPT_PACKET_SIZE,
+    Corruption, FaultConfig, PowerCut, Schedule, XorShift64, CORRUPT_DATAGRAM_ID,
+    CORRUPT_PACKET_SIZE,
 };
 // The contract the emulator plays the robot's side of.
 pub use fri_driver::protocol::{describe_fault_code, quality_name, Grant, Request, Strategy};

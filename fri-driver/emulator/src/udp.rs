@@ -27,9 +27,9 @@ const RECEIVE_BUFFER: usize = 2048;
 /// Where and how long to run.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct UdpConfig {
-    /// Local address to bind (loopback only; port 0 picks a free one).
+    /// Local address to bind (loopback or test network only; port 0 picks a free one).
     pub bind: SocketAddr,
-    /// The remote's address (loopback only).
+    /// The remote's address (loopback or test network only).
     pub remote: SocketAddr,
     /// Stop after this many cycles; `None` runs until the stop flag is set.
     pub max_cycles: Option<u64>,
@@ -52,8 +52,9 @@ impl Default for UdpConfig {
 /// Why the runner could not run or stopped early.
 #[derive(Debug, Error)]
 pub enum UdpError {
-    /// Only loopback addresses are allowed: the emulator is a test tool, not a robot.
-    #[error("{role} address {addr} is not a loopback address")]
+    /// Only loopback and test-network addresses are allowed: the emulator is a test tool,
+    /// not a robot.
+    #[error("{role} address {addr} is neither loopback nor in the test network 198.18.0.0/15")]
     NotLoopback {
         /// `"bind"` or `"remote"`.
         role: &'static str,
@@ -88,8 +89,21 @@ pub struct LoopbackRunner {
     config: UdpConfig,
 }
 
+/// Loopback, or the benchmarking network 198.18.0.0/15 (RFC 2544), which no production
+/// network uses: there a test builds its own hosts in network namespaces, so that the emulator
+/// can play a KRC on another host without ever reaching a real one.
+pub fn is_test_address(ip: IpAddr) -> bool {
+    match ip {
+        IpAddr::V4(v4) => {
+            let [a, b, ..] = v4.octets();
+            v4.is_loopback() || (a == 198 && b & 0xfe == 18)
+        }
+        IpAddr::V6(v6) => v6.is_loopback(),
+    }
+}
+
 fn require_loopback(role: &'static str, addr: SocketAddr) -> Result<(), UdpError> {
-    if addr.ip().is_loopback() {
+    if is_test_address(addr.ip()) {
         Ok(())
     } else {
         Err(UdpError::NotLoopback { role, addr })
@@ -167,8 +181,12 @@ impl LoopbackRunner {
         {
             let datagram =
                 emulator.make_datagram_in(start.elapsed().as_secs_f64(), &mut environment)?;
+            // Stamped before the send: a remote on the same CPU can be scheduled, and answer,
+            // before send_to returns, and a stamp taken after it would read that answer as
+            // taking no time at all.
+            emulator.mark_sent(start.elapsed().as_secs_f64());
             match self.socket.send_to(datagram.as_bytes(), self.config.remote) {
-                Ok(_) => emulator.mark_sent(start.elapsed().as_secs_f64()),
+                Ok(_) => {}
                 Err(e) if is_transient(e.kind()) => summary.send_errors += 1,
                 Err(e) => return Err(e.into()),
             }

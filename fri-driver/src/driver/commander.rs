@@ -45,6 +45,8 @@ pub struct Commander {
     reports: GateReports,
     reported_joint_step: bool,
     reported_cycle_time: bool,
+    /// The drives' power in the last measurement.
+    powered: bool,
 }
 
 impl Commander {
@@ -68,6 +70,7 @@ impl Commander {
             reports: GateReports::default(),
             reported_joint_step: false,
             reported_cycle_time: false,
+            powered: true,
         }
     }
 
@@ -116,7 +119,19 @@ impl Commander {
     ) -> (Cmd, Admitted) {
         let mut cmd = self.mirror(msr, measured);
         handshake.request().write(&mut cmd.krl);
-        if !handshake.commanding() {
+        let powered = msr.robot.drives_powered();
+        if handshake.commanding() && powered != self.powered {
+            if powered {
+                tracing::warn!("the drives are on again: commanding from the measured pose");
+            } else {
+                tracing::warn!("the drives are off in command mode: mirroring the setpoint");
+            }
+        }
+        self.powered = powered;
+        // As KUKA's own remote library does: the KRC executes nothing while the drives are
+        // off, even in command mode, so a twist integrated meanwhile would be a jump at
+        // power-on. Mirror instead, and start again from the measured pose.
+        if !handshake.commanding() || !powered {
             // Nothing moves; commanding will start from the setpoint mirrored then.
             self.limiter.reset();
             self.tcp_command = None;

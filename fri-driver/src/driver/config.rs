@@ -3,7 +3,7 @@
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::time::Duration;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use runtime::gate::GateLimits;
 use runtime::service::ServiceArgs;
 use shared_types::schema::Limits;
@@ -124,9 +124,14 @@ pub struct DriverArgs {
     /// UDP port the KRC sends its measurements to.
     #[arg(long, default_value_t = DEFAULT_REMOTE_PORT)]
     pub port: u16,
-    /// Local address to bind: the interface facing the robot controller.
+    /// Address of the robot controller (KRC): only its datagrams are read and answered;
+    /// those of any other host are counted and dropped.
     #[arg(long, default_value_t = IpAddr::V4(Ipv4Addr::LOCALHOST))]
-    pub bind: IpAddr,
+    pub krc: IpAddr,
+    /// Local address to bind (default: the one this computer reaches the KRC from, as the
+    /// routing table picks it).
+    #[arg(long)]
+    pub bind: Option<IpAddr>,
     /// Control strategy.
     #[arg(long, value_enum, default_value_t = Mode::Cartesian)]
     pub mode: Mode,
@@ -190,7 +195,8 @@ impl DriverArgs {
         runtime::service::CommandLine::default()
             .with(self.service.to_args())
             .value("port", self.port)
-            .value("bind", self.bind)
+            .value("krc", self.krc)
+            .option("bind", self.bind)
             .choice("mode", self.mode)
             .choice("tau-z-source", self.tau_z_source)
             .choice("krc-wrench-frame", self.krc_wrench_frame)
@@ -350,6 +356,8 @@ pub struct DriverOptions {
     pub instance: String,
     /// Local UDP address.
     pub bind: SocketAddr,
+    /// The robot controller: the only host listened to.
+    pub krc: IpAddr,
     /// Control strategy.
     pub mode: Mode,
     /// Source of the published tau_z.
@@ -394,12 +402,39 @@ pub fn gate_limits(limits: &Limits) -> GateLimits {
     }
 }
 
+/// The local address this computer reaches `krc` from, as the routing table picks it: that of
+/// a UDP socket connected to it (connecting a UDP socket sends nothing).
+pub fn local_address_toward(krc: IpAddr) -> Result<IpAddr> {
+    let any: SocketAddr = match krc {
+        IpAddr::V4(_) => (Ipv4Addr::UNSPECIFIED, 0).into(),
+        IpAddr::V6(_) => (std::net::Ipv6Addr::UNSPECIFIED, 0).into(),
+    };
+    let no_route = || {
+        format!(
+            "no route to the KRC at {krc}: is the robot's network interface up, with an \
+             address on the KRC's subnet? (or give --bind)"
+        )
+    };
+    let probe = std::net::UdpSocket::bind(any).with_context(no_route)?;
+    probe
+        .connect((krc, DEFAULT_REMOTE_PORT))
+        .with_context(no_route)?;
+    Ok(probe.local_addr().with_context(no_route)?.ip())
+}
+
 impl DriverOptions {
     /// Defaults for an instance, a local address and a task's limits.
     pub fn new(instance: &str, bind: SocketAddr, limits: &Limits) -> Self {
         DriverOptions {
             instance: instance.to_string(),
             bind,
+            // A driver bound to one address hears a KRC there (the emulator on loopback); one
+            // bound to every interface needs to be told, and hears loopback until then.
+            krc: if bind.ip().is_unspecified() {
+                IpAddr::V4(Ipv4Addr::LOCALHOST)
+            } else {
+                bind.ip()
+            },
             mode: Mode::Cartesian,
             tau_z_source: TauZSource::Joint7,
             krc_wrench_frame: KrcWrenchFrame::Flange,
@@ -416,6 +451,10 @@ impl DriverOptions {
     /// The options of a command line, with the task's limits.
     pub fn from_args(args: &DriverArgs, limits: &Limits) -> Result<Self> {
         let mounting = args.mounting.mounting().map_err(anyhow::Error::msg)?;
+        let bind = match args.bind {
+            Some(bind) => bind,
+            None => local_address_toward(args.krc)?,
+        };
         let options = DriverOptions {
             mode: args.mode,
             tau_z_source: args.tau_z_source,
@@ -441,9 +480,10 @@ impl DriverOptions {
                 link: seconds("--link-timeout-ms", args.link_timeout_ms * 1e-3)?,
             },
             wait: args.wait,
+            krc: args.krc,
             ..DriverOptions::new(
                 &args.service.instance,
-                SocketAddr::new(args.bind, args.port),
+                SocketAddr::new(bind, args.port),
                 limits,
             )
         };
@@ -468,9 +508,16 @@ mod tests {
     use clap::Parser;
 
     #[test]
+    fn the_local_address_toward_a_krc_is_the_routed_one() {
+        let loopback = IpAddr::V4(Ipv4Addr::LOCALHOST);
+        assert_eq!(local_address_toward(loopback).unwrap(), loopback);
+    }
+
+    #[test]
     fn driver_arguments_survive_their_command_line() {
         let own = [
             "--port=50001",
+            "--krc=192.168.0.20",
             "--bind=192.168.0.7",
             "--mode=joint",
             "--tau-z-source=tcp",

@@ -1,5 +1,9 @@
 //! The UDP side: receive measurements, answer each with one command to its sender.
 //!
+//! Only the configured KRC is listened to: a datagram from any other host is counted, named
+//! once in the log, and never answered, so that no other machine on the robot's network can
+//! feed the driver measurements or receive its commands.
+//!
 //! The socket blocks with a short timeout, so the loop wakes for a measurement at once and
 //! otherwise often enough to see a stop request or a silent robot. Datagrams that are not
 //! valid measurements are counted and never answered.
@@ -9,8 +13,9 @@
 //! ones, so their answers would be discarded, and answering them first would make the
 //! newest one late too.
 
+use std::collections::BTreeSet;
 use std::io::ErrorKind;
-use std::net::{SocketAddr, UdpSocket};
+use std::net::{IpAddr, SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
@@ -29,11 +34,19 @@ const MALFORMED_LOG_INTERVAL: Duration = Duration::from_secs(1);
 pub struct Link {
     wait: Wait,
     socket: UdpSocket,
+    /// The only host whose datagrams are read.
+    krc: IpAddr,
+    /// Datagrams from other hosts, dropped.
+    foreign: u64,
+    /// The other hosts named in the log so far (each once).
+    named_foreign: BTreeSet<IpAddr>,
     send_seq: u16,
     malformed: u64,
     skipped: u64,
     logged_malformed: u64,
     last_malformed_log: Option<Instant>,
+    /// The newest refused datagram's sender and why it was refused.
+    last_refused: Option<(SocketAddr, String)>,
     peer: Option<SocketAddr>,
     buf: Box<[u8; RECEIVE_BUFFER]>,
 }
@@ -61,8 +74,8 @@ pub enum Wait {
 }
 
 impl Link {
-    /// Binds the FRI port.
-    pub fn bind(addr: SocketAddr, wait: Wait) -> Result<Self> {
+    /// Binds the FRI port, to hear the KRC at `krc` and nobody else.
+    pub fn bind(addr: SocketAddr, wait: Wait, krc: IpAddr) -> Result<Self> {
         let socket = UdpSocket::bind(addr).with_context(|| {
             format!("cannot bind the FRI port {addr} (is another driver running?)")
         })?;
@@ -74,11 +87,15 @@ impl Link {
         Ok(Link {
             wait,
             socket,
+            krc,
+            foreign: 0,
+            named_foreign: BTreeSet::new(),
             send_seq: 0,
             malformed: 0,
             skipped: 0,
             logged_malformed: 0,
             last_malformed_log: None,
+            last_refused: None,
             peer: None,
             buf: Box::new([0; RECEIVE_BUFFER]),
         })
@@ -91,9 +108,19 @@ impl Link {
             .context("cannot read the FRI socket's address")
     }
 
+    /// Datagrams from hosts other than the KRC, dropped so far.
+    pub fn foreign(&self) -> u64 {
+        self.foreign
+    }
+
     /// Datagrams refused so far.
     pub fn malformed(&self) -> u64 {
         self.malformed
+    }
+
+    /// The newest refused datagram's sender and the reason, if any was refused.
+    pub fn last_refused(&self) -> Option<&(SocketAddr, String)> {
+        self.last_refused.as_ref()
     }
 
     /// Measurements passed over because a newer one was already waiting.
@@ -154,8 +181,8 @@ impl Link {
         }
     }
 
-    /// One datagram: `Some(Some(_))` a measurement, `Some(None)` a malformed datagram
-    /// (counted), `None` when nothing came in time.
+    /// One datagram: `Some(Some(_))` a measurement, `Some(None)` a malformed datagram or one
+    /// from another host (counted), `None` when nothing came in time.
     fn next_datagram(&mut self) -> Result<Option<Option<Received>>> {
         let (len, from) = match self.socket.recv_from(&mut self.buf[..]) {
             Ok(got) => got,
@@ -172,6 +199,10 @@ impl Link {
             Err(e) => return Err(e).context("cannot receive on the FRI socket"),
         };
         let at = Instant::now();
+        if from.ip() != self.krc {
+            self.count_foreign(from);
+            return Ok(Some(None));
+        }
         match Msr::decode(&self.buf[..len]) {
             Ok(msr) => Ok(Some(Some(Received { msr, from, at }))),
             Err(e) => {
@@ -181,8 +212,20 @@ impl Link {
         }
     }
 
+    fn count_foreign(&mut self, from: SocketAddr) {
+        self.foreign += 1;
+        if self.named_foreign.insert(from.ip()) {
+            tracing::warn!(
+                "ignoring datagrams from {from}: only the KRC at {} is listened to (those of \
+                 this host are counted from now on, not logged)",
+                self.krc
+            );
+        }
+    }
+
     fn count_malformed(&mut self, from: SocketAddr, error: &CodecError) {
         self.malformed += 1;
+        self.last_refused = Some((from, error.to_string()));
         let due = self
             .last_malformed_log
             .is_none_or(|t| t.elapsed() >= MALFORMED_LOG_INTERVAL);

@@ -63,6 +63,8 @@ pub struct DriverSummary {
     pub commanded_cycles: u64,
     /// Datagrams refused as malformed.
     pub malformed: u64,
+    /// Datagrams from hosts other than the KRC, dropped unanswered.
+    pub foreign: u64,
     /// Measurements passed over unanswered because a newer one was already waiting (the
     /// driver had fallen behind; the KRC had closed their cycles).
     pub skipped: u64,
@@ -85,7 +87,7 @@ impl Driver {
     /// Checks the options and binds the FRI port.
     pub fn bind(options: DriverOptions) -> Result<Self> {
         options.validate()?;
-        let link = Link::bind(options.bind, options.wait)?;
+        let link = Link::bind(options.bind, options.wait, options.krc)?;
         Ok(Driver { options, link })
     }
 
@@ -200,13 +202,24 @@ impl<'a> Loop<'a> {
         match self.last_msr {
             None if stopping => Some(Ok(())),
             None if self.started.elapsed() > timeouts.first_measurement => {
-                Some(Err(anyhow::anyhow!(
-                    "no FRI measurement on {addr} within {:.1} s: is the KRL program running \
-                 (friOpen), and does the KRC's FRI configuration send to this computer's \
-                 address and port {}?",
-                    timeouts.first_measurement.as_secs_f64(),
-                    addr.port()
-                )))
+                let seconds = timeouts.first_measurement.as_secs_f64();
+                // Datagrams that came and were refused say more than silence does: something
+                // sends to the port, but not FRI 1.x measurements as this driver reads them.
+                Some(Err(match self.link.last_refused() {
+                    Some((from, why)) => anyhow::anyhow!(
+                        "no valid FRI measurement on {addr} within {seconds:.1} s: {} \
+                         datagram(s) arrived and were refused, the latest from {from}: {why} \
+                         (is the sender a KRC running FRI 1.x with the KRL program's \
+                         settings?)",
+                        self.link.malformed()
+                    ),
+                    None => anyhow::anyhow!(
+                        "no FRI measurement on {addr} within {seconds:.1} s: is the KRL \
+                         program running (friOpen), and does the KRC's FRI configuration send \
+                         to this computer's address and port {}?",
+                        addr.port()
+                    ),
+                }))
             }
             None => None,
             // Once stopping, a silent KRC is one that was stopped too (a launcher stops all its
@@ -277,6 +290,7 @@ impl<'a> Loop<'a> {
         self.states.send(state)?;
         let counts = LinkCounts {
             malformed: self.link.malformed(),
+            foreign: self.link.foreign(),
             commands_missed: self.gate.missed,
             last_fallback: self.last_fallback,
         };
@@ -388,6 +402,7 @@ impl PlantLoop for Loop<'_> {
     fn shutdown(mut self, outcome: Result<()>) -> Result<DriverSummary> {
         self.publish_last_state();
         self.summary.malformed = self.link.malformed();
+        self.summary.foreign = self.link.foreign();
         self.summary.skipped = self.link.skipped();
         self.summary.missed = self.gate.missed;
         self.summary.clamped = self.gate.clamped;

@@ -84,6 +84,8 @@ impl Measured {
 pub struct LinkCounts {
     /// Datagrams that failed to decode.
     pub malformed: u64,
+    /// Datagrams from other hosts than the KRC.
+    pub foreign: u64,
     /// Cycles held for want of a fresh command.
     pub commands_missed: u64,
     /// Code of the last fallback, 0 if none.
@@ -108,6 +110,7 @@ pub fn link_diagnostics(
         jitter: f64::from(stat.jitter),
         misses: u64::from(stat.miss_counter),
         malformed: counts.malformed,
+        foreign: counts.foreign,
         commands_missed: counts.commands_missed,
         last_fallback: counts.last_fallback,
         reserved: 0,

@@ -218,6 +218,42 @@ fn without_a_krc_the_driver_gives_up_with_a_clear_message() {
 }
 
 #[test]
+fn datagrams_that_came_and_were_refused_are_named_when_no_measurement_comes() {
+    let name = instance("refused");
+    let options = DriverOptions {
+        timeouts: Timeouts {
+            first_measurement: Duration::from_millis(400),
+            ..Timeouts::DEFAULT
+        },
+        ..driver_options(&name)
+    };
+    let driver = fri_driver::driver::Driver::bind(options).expect("binds");
+    let port = driver.local_addr().expect("address").port();
+    let sender = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let from = sender.local_addr().unwrap();
+    let noise = std::thread::spawn(move || {
+        for _ in 0..3 {
+            sender
+                .send_to(b"not a measurement", ("127.0.0.1", port))
+                .unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    });
+    let err = driver.run(&|| false).expect_err("times out").to_string();
+    noise.join().unwrap();
+    assert!(
+        err.starts_with("no valid FRI measurement on 127.0.0.1:"),
+        "{err}"
+    );
+    assert!(
+        err.contains(&format!(
+            "3 datagram(s) arrived and were refused, the latest from {from}: "
+        )),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_krc_that_never_grants_command_mode_is_named() {
     let _slot = realtime();
     let name = instance("no-grant");

@@ -132,3 +132,63 @@ fn a_stale_controller_makes_the_driver_hold_while_it_keeps_answering() {
     ended.driver.expect("a clean stop");
     assert!(ended.emulator.fallbacks().is_empty());
 }
+
+#[test]
+fn drives_off_in_command_mode_are_mirrored_and_commanding_resumes_from_the_measured_pose() {
+    let _slot = realtime();
+    let name = instance("power");
+    let mut probe = Probe::open(&name);
+    // An enabling switch let go for 0.3 s in the middle of a push: the KRC stays in command
+    // mode and reports the drives off.
+    let config = krc_emulator::KrcConfig {
+        faults: krc_emulator::FaultConfig {
+            drives_off: Some(krc_emulator::PowerCut {
+                start_cycle: 600,
+                cycles: 300,
+            }),
+            ..krc_emulator::FaultConfig::default()
+        },
+        ..lenient_config()
+    };
+    let stack = Stack::start(driver_options(&name), config, 20_000);
+    probe.until_commanding();
+    let mut returned_at = None;
+    let deadline = std::time::Instant::now() + Duration::from_secs(4);
+    while std::time::Instant::now() < deadline {
+        probe.drive([0.0, 0.05, 0.0], Duration::from_millis(20));
+        let returns = stack.snapshot().counters.power_returns;
+        match returned_at {
+            None if returns > 0 => returned_at = Some(probe.position()),
+            // Half a second of pushing after the power came back.
+            Some(_) if stack.snapshot().counters.measurements > 1_500 => break,
+            _ => {}
+        }
+    }
+    let end = probe.position();
+    let ended = stack.stop(Duration::from_secs(3));
+    ended.driver.expect("a clean stop");
+    let counters = ended.emulator.counters();
+    assert_eq!(counters.power_returns, 1, "{counters:?}");
+    // The driver went on answering while the drives were off.
+    assert!(counters.unpowered_answers > 100, "{counters:?}");
+    let steps = ended.emulator.power_on_steps();
+    assert_eq!(steps.len(), 1, "{steps:?}");
+    let step = steps[0];
+    assert!(
+        step.position_m < 1e-4 && step.rotation_rad < 0.1_f64.to_radians(),
+        "the first command after the power's return is {:.3} mm / {:.4}° from the arm",
+        step.position_m * 1e3,
+        step.rotation_rad.to_degrees()
+    );
+    assert!(
+        ended.emulator.fallbacks().is_empty(),
+        "{:?}",
+        ended.emulator.fallbacks()
+    );
+    // And the push went on after it.
+    let resumed = end[1] - returned_at.expect("the power came back")[1];
+    assert!(
+        resumed > 0.005,
+        "moved {resumed} m after the power came back"
+    );
+}

@@ -161,8 +161,8 @@ fn every_message_field_is_in_every_form() {
         every_form_carries_every_leaf::<ObjectPoses>("ObjectPoses"),
         every_form_carries_every_leaf::<LinkDiagnostics>("LinkDiagnostics"),
     ];
-    // 2 + 7 + 6 + 6 + 6; 3 + 6 + 2; 3 + 19; 8; 3 + 2 x 7; 11.
-    assert_eq!(leaves, [27, 11, 22, 8, 17, 11]);
+    // 2 + 7 + 6 + 6 + 6; 3 + 6 + 2; 3 + 19; 8; 3 + 2 x 7; 12.
+    assert_eq!(leaves, [27, 11, 22, 8, 17, 12]);
 }
 
 #[test]

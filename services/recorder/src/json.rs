@@ -532,6 +532,7 @@ mod tests {
             jitter: 0.00001,
             misses: 4,
             malformed: 1,
+            foreign: 5,
             commands_missed: 2,
             last_fallback: 7,
             reserved: 0,

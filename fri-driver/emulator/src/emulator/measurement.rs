@@ -43,7 +43,7 @@ impl KrcEmulator {
                 stat: self.stats.statistics(),
             },
             robot: RobotInfo {
-                power: if self.fault.is_some() {
+                power: if self.fault.is_some() || self.drives_cut {
                     0
                 } else {
                     DRIVES_POWERED

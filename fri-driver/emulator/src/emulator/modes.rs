@@ -130,6 +130,16 @@ impl KrcEmulator {
             self.fall_back(FallbackReason::QualityTooLow { quality }, now_s);
             return;
         }
+        if self.drives_cut {
+            // The arm is on its brakes: nothing is executed, and the setpoint stays where the
+            // arm stopped.
+            if answer.is_some() {
+                self.counters.unpowered_answers += 1;
+            }
+            self.setpoint = self.q;
+            self.prev_setpoint = self.q;
+            return;
+        }
         let Some(cmd) = answer else {
             self.bridge_missed_answer(granted);
             return;
@@ -139,6 +149,10 @@ impl KrcEmulator {
             self.leave();
             return;
         }
+        if self.power_returned {
+            self.power_returned = false;
+            self.record_power_on_step(&cmd, granted);
+        }
         match self.next_setpoint(&cmd, request, granted) {
             Ok(next) => {
                 self.prev_setpoint = self.setpoint;
@@ -147,6 +161,23 @@ impl KrcEmulator {
             }
             Err(reason) => self.fall_back(reason, now_s),
         }
+    }
+
+    /// How far the first command after the power's return asks the arm to go.
+    fn record_power_on_step(&mut self, cmd: &Cmd, granted: Granted) {
+        let measured = forward_kinematics(&self.q);
+        let commanded = match granted.strategy {
+            Strategy::CartesianImpedance => cmd.cart_frame(),
+            Strategy::JointPosition => {
+                forward_kinematics(&JointVector::from(cmd.jnt_pos.map(f64::from)))
+            }
+        };
+        let e = pose_error(&measured, &commanded);
+        self.power_on_steps.push(super::PowerOnStep {
+            cycle: self.cycle,
+            position_m: e.fixed_rows::<3>(0).norm(),
+            rotation_rad: e.fixed_rows::<3>(3).norm(),
+        });
     }
 
     /// The next setpoint a command asks for, or why it must not be executed.

@@ -1,5 +1,5 @@
-//! The `krc-sim` process: the KRC emulator on loopback UDP, for running a remote (the FRI
-//! driver) without a robot.
+//! The `krc-sim` process: the KRC emulator on loopback UDP (or a test network), for running
+//! a remote (the FRI driver) without a robot.
 //!
 //! With `--task` the emulated arm works in the simulated plant's physics world: every cycle
 //! the world's TCP is moved to the arm's pose, and the simulated contact wrench is what the
@@ -28,8 +28,8 @@ use shared_types::{ObjectPoses, Topics};
 
 use crate::udp::{LoopbackRunner, UdpConfig};
 use crate::{
-    Corruption, FaultConfig, KrcConfig, KrcEmulator, MsrDatagram, QualityLevel, QualityThresholds,
-    Schedule, TcpWrenchFrame, MAX_WRENCH,
+    Corruption, FaultConfig, KrcConfig, KrcEmulator, MsrDatagram, PowerCut, QualityLevel,
+    QualityThresholds, Schedule, TcpWrenchFrame, MAX_WRENCH,
 };
 
 use latency::LatencyHistogram;
@@ -67,15 +67,19 @@ pub enum WrenchFrameArg {
 #[command(
     name = "krc-sim",
     version,
-    about = "Emulated KUKA KRC speaking FRI 1.x on loopback UDP"
+    about = "Emulated KUKA KRC speaking FRI 1.x on loopback UDP or a test network"
 )]
 pub struct KrcSimArgs {
     /// UDP port of the remote (where measurements are sent).
     #[arg(long, default_value_t = DEFAULT_REMOTE_PORT)]
     pub port: u16,
-    /// IP address of the remote; loopback only.
+    /// IP address of the remote: loopback, or the test network 198.18.0.0/15 that tests
+    /// build in network namespaces.
     #[arg(long, default_value_t = IpAddr::V4(Ipv4Addr::LOCALHOST))]
     pub remote: IpAddr,
+    /// Local IP address to send from (loopback or the test network, as `--remote`).
+    #[arg(long, default_value_t = IpAddr::V4(Ipv4Addr::LOCALHOST))]
+    pub local_ip: IpAddr,
     /// Local UDP port to send from; 0 picks a free one.
     #[arg(long, default_value_t = 0)]
     pub local_port: u16,
@@ -92,9 +96,16 @@ pub struct KrcSimArgs {
     #[arg(long)]
     pub good_cycles: Option<u32>,
     /// Quality thresholds a loaded, shared machine meets (answer rate 0.5, latency and jitter
-    /// up to a cycle, 10 answers in a row may be missed), instead of the strict defaults.
+    /// up to a cycle, 40 answers in a row may be missed), instead of the strict defaults.
     #[arg(long)]
     pub lenient_quality: bool,
+    /// Switch the drives off at this cycle, the interface keeping its state, as an
+    /// enabling switch let go in command mode (with --drives-off-for).
+    #[arg(long, requires = "drives_off_for")]
+    pub drives_off_at: Option<u64>,
+    /// How many cycles the drives stay off before the power returns.
+    #[arg(long, requires = "drives_off_at")]
+    pub drives_off_for: Option<u64>,
     /// Drop a burst of answers starting at this cycle (with --drop-count).
     #[arg(long, requires = "drop_count")]
     pub drop_start: Option<u64>,
@@ -184,12 +195,15 @@ impl KrcSimArgs {
         runtime::service::CommandLine::default()
             .value("port", self.port)
             .value("remote", self.remote)
+            .value("local-ip", self.local_ip)
             .value("local-port", self.local_port)
             .value("cycle-ms", self.cycle_ms)
             .option("cycles", self.cycles)
             .value("strategy", self.strategy)
             .option("good-cycles", self.good_cycles)
             .flag("lenient-quality", self.lenient_quality)
+            .option("drives-off-at", self.drives_off_at)
+            .option("drives-off-for", self.drives_off_for)
             .option("drop-start", self.drop_start)
             .option("drop-count", self.drop_count)
             .option("drop-prob", self.drop_prob)
@@ -241,6 +255,12 @@ impl KrcSimArgs {
                     Schedule::Random { probability }
                 }),
                 corruption: Corruption::DatagramId,
+                drives_off: self.drives_off_at.zip(self.drives_off_for).map(
+                    |(start_cycle, cycles)| PowerCut {
+                        start_cycle,
+                        cycles,
+                    },
+                ),
                 ..FaultConfig::default()
             },
             ..defaults
@@ -394,7 +414,7 @@ pub fn main_with(args: KrcSimArgs) -> Result<()> {
     }
     let mut emu = KrcEmulator::new(config).context("invalid emulator configuration")?;
     let udp = UdpConfig {
-        bind: SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), args.local_port),
+        bind: SocketAddr::new(args.local_ip, args.local_port),
         remote: SocketAddr::new(args.remote, args.port),
         max_cycles: args.cycles,
         poll_interval: std::time::Duration::from_micros(args.poll_us.max(1)),

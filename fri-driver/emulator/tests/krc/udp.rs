@@ -99,7 +99,29 @@ fn a_set_stop_flag_ends_the_run_at_once() {
 }
 
 #[test]
-fn only_loopback_addresses_are_accepted() {
+fn only_loopback_and_test_network_addresses_are_accepted() {
+    use krc_emulator::udp::is_test_address;
+    for ok in [
+        "127.0.0.1",
+        "127.3.2.1",
+        "::1",
+        "198.18.0.1",
+        "198.19.255.254",
+    ] {
+        assert!(is_test_address(ok.parse().unwrap()), "{ok} refused");
+    }
+    for outside in [
+        "192.0.2.1",
+        "198.17.255.255",
+        "198.20.0.1",
+        "10.0.0.1",
+        "0.0.0.0",
+    ] {
+        assert!(
+            !is_test_address(outside.parse().unwrap()),
+            "{outside} accepted"
+        );
+    }
     let outside: SocketAddr = "192.0.2.1:49938".parse().expect("address");
     let any: SocketAddr = "0.0.0.0:0".parse().expect("address");
     let err = LoopbackRunner::bind(UdpConfig {
