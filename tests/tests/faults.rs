@@ -185,11 +185,11 @@ fn plant_held_on_its_own(after: &[TraceRow], label: &str) {
     );
     let held = &after[moving..];
     assert!(
-        // The supervisor stops the stack once it has named the fault, which can be a few
-        // cycles after the hold began.
-        held.len() >= 2,
-        "{label}: only {} rows after the hold began, too few to show it lasts",
-        held.len()
+        // The supervisor stops the stack once it has named the fault, which on a loaded
+        // machine can be the very cycle the hold began: then the hold is the plant's last
+        // row (and its last state, checked by the caller).
+        !held.is_empty(),
+        "{label}: the trace ends before the hold began"
     );
     assert!(
         held.iter().all(TraceRow::is_hold),
@@ -407,7 +407,8 @@ fn a_stalled_controller_on_the_wall_clock_is_a_fault_and_the_plant_holds() {
     std::thread::sleep(Duration::from_millis(200));
     let pid = run.service_pid("controller").expect("controller running");
     signal(pid, libc::SIGSTOP);
-    std::thread::sleep(Duration::from_millis(100));
+    // Three times the supervisor's lag limit (100 cycles), so that it must name the stall.
+    std::thread::sleep(Duration::from_millis(300));
     signal(pid, libc::SIGCONT);
     let instance = run.instance.clone();
     let (code, out) = run.finish();
