@@ -102,8 +102,10 @@ impl Fault {
     fn signal(self) -> Option<libc::c_int> {
         match self {
             Fault::StopController => Some(libc::SIGSTOP),
-            Fault::KillPlant | Fault::KillController | Fault::KillRecorder => Some(libc::SIGKILL),
-            Fault::KillSupervisor => Some(libc::SIGKILL),
+            Fault::KillPlant
+            | Fault::KillController
+            | Fault::KillRecorder
+            | Fault::KillSupervisor => Some(libc::SIGKILL),
             Fault::None | Fault::SlowRecorder => None,
         }
     }
@@ -520,7 +522,6 @@ fn moved_after_last_command(trace: &Path) -> Result<usize> {
     Ok(rows[first + 1..].iter().filter(|r| r.1).count())
 }
 
-#[allow(clippy::too_many_arguments)]
 fn run_trial(
     exe: &Path,
     scratch: &Path,
