@@ -72,6 +72,25 @@ impl Services {
         None
     }
 
+    /// Waits up to `within` for the running service `name` to exit; its status if it did.
+    pub fn wait_for_exit(&mut self, name: &str, within: Duration) -> Option<ExitStatus> {
+        let service = self
+            .list
+            .iter_mut()
+            .find(|s| s.name == name && s.exited.is_none())?;
+        let until = Instant::now() + within;
+        loop {
+            if let Ok(Some(status)) = service.child.try_wait() {
+                service.exited = Some(status);
+                return Some(status);
+            }
+            if Instant::now() >= until {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
     /// Pid of a running service.
     pub fn pid(&self, name: &str) -> Option<u32> {
         self.list

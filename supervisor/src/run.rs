@@ -250,6 +250,10 @@ fn supervise(
     }
 }
 
+/// How long a plant that announced its shutdown may take to exit (the FRI driver answers the
+/// KRC for 200 ms after it leaves command mode).
+const PLANT_EXIT_GRACE: Duration = Duration::from_secs(1);
+
 /// The first reason to stop the task, if there is one now.
 fn fault(stack: &mut Stack, task: &ResolvedTask, plant: &PlantChoice) -> Result<Option<Fault>> {
     if signals::stop_requested() {
@@ -257,7 +261,17 @@ fn fault(stack: &mut Stack, task: &ResolvedTask, plant: &PlantChoice) -> Result<
             signal: signals::stop_signal(),
         }));
     }
-    if let Some((service, status)) = stack.services.poll_exited() {
+    if let Some((mut service, mut status)) = stack.services.poll_exited() {
+        // The controller ends cleanly only when the plant announces its shutdown; the plant's
+        // own exit, a moment later, is the cause to name.
+        if service != plant.service() && status.success() {
+            if let Some(plant_status) = stack
+                .services
+                .wait_for_exit(plant.service(), PLANT_EXIT_GRACE)
+            {
+                (service, status) = (plant.service(), plant_status);
+            }
+        }
         // A driver that stops because the robot controller left command mode says why in
         // its link diagnostics.
         let _ = stack.watch.poll();

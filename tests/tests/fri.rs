@@ -5,6 +5,7 @@ mod common;
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use common::{no_services_left, run_cli, scratch, signal, supervisor_exe, wait_for_death, LiveRun};
@@ -14,6 +15,17 @@ const STARTUP: Duration = Duration::from_secs(30);
 
 /// FRI interface state of command mode, as the link diagnostics carry it.
 const COMMAND_MODE: u32 = 2;
+
+/// One FRI stack at a time. Each runs an emulated KRC with physics, the driver, the controller
+/// and a recorder on 2-ms deadlines; where real-time scheduling is refused, two of them side by
+/// side on a 2-core machine miss those deadlines and the emulated KRC rightly aborts the link.
+static ONE_STACK_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn alone_on_the_machine() -> MutexGuard<'static, ()> {
+    ONE_STACK_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
 
 /// What a recording says about which plant ran.
 fn assert_recorded_through_the_fri_link(mcap: &Path) {
@@ -40,6 +52,7 @@ fn assert_recorded_through_the_fri_link(mcap: &Path) {
 
 #[test]
 fn the_default_task_succeeds_through_the_fri_driver_and_the_krc_emulator() {
+    let _alone = alone_on_the_machine();
     let dir = scratch("fri");
     let mcap = dir.join("fri.mcap");
     let run = run_cli(
@@ -92,6 +105,7 @@ fn a_krc_address_needs_the_fri_plant() {
 
 #[test]
 fn killing_the_fri_driver_mid_push_is_named_and_leaves_nothing_running() {
+    let _alone = alone_on_the_machine();
     let dir = scratch("fri-kill-driver");
     let mcap = dir.join("killed.mcap");
     let mut run = LiveRun::start(
@@ -166,6 +180,7 @@ fn krc_with_a_drop_burst(dir: &Path, instance: &str, port: u16, start: u64, coun
 
 #[test]
 fn a_drop_burst_on_the_fri_link_is_named_and_leaves_nothing_running() {
+    let _alone = alone_on_the_machine();
     let dir = scratch("fri-drop-burst");
     let port = free_udp_port();
     let krc = format!("127.0.0.1:{port}");

@@ -5,12 +5,21 @@
 //! emulator. Deadlines are `start + k * cycle`, so sleep overshoot does not accumulate.
 //! Polling with short sleeps instead of a socket read timeout keeps the timing at
 //! sleep resolution; socket timeouts are rounded to the kernel tick on some systems.
+//!
+//! An answer's latency counts to when the kernel received it (`SO_TIMESTAMPNS`), not to when
+//! this process next polled: a real KRC times answers at its network interface, and on a
+//! loaded machine without real-time scheduling the emulator's own late wake-ups would
+//! otherwise read as a late remote.
 
-use std::io::ErrorKind;
+use std::io::{ErrorKind, IoSliceMut};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, UdpSocket};
+use std::os::fd::AsRawFd;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread;
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime};
+
+use nix::sys::socket::{recvmsg, setsockopt, sockopt, ControlMessageOwned, MsgFlags};
+use nix::sys::time::TimeSpec;
 
 use thiserror::Error;
 
@@ -125,6 +134,7 @@ impl LoopbackRunner {
         require_loopback("remote", config.remote)?;
         let socket = UdpSocket::bind(config.bind)?;
         socket.set_nonblocking(true)?;
+        setsockopt(&socket, sockopt::ReceiveTimestampns, &true).map_err(std::io::Error::from)?;
         Ok(LoopbackRunner { socket, config })
     }
 
@@ -216,11 +226,10 @@ impl LoopbackRunner {
     ) -> Result<(), UdpError> {
         loop {
             loop {
-                match self.socket.recv_from(buf) {
-                    Ok((len, _from)) => {
+                match self.receive_stamped(buf, start) {
+                    Ok((len, arrived_s)) => {
                         // Rejected datagrams are counted by the emulator; the run goes on.
-                        let _ =
-                            emulator.receive_command(&buf[..len], start.elapsed().as_secs_f64());
+                        let _ = emulator.receive_command(&buf[..len], arrived_s);
                     }
                     Err(e) if e.kind() == ErrorKind::WouldBlock => break,
                     Err(e) if is_transient(e.kind()) => {
@@ -236,6 +245,34 @@ impl LoopbackRunner {
             }
             thread::sleep((deadline - now).min(self.config.poll_interval));
         }
+    }
+
+    /// Reads one waiting datagram without blocking: its length, and when the kernel received
+    /// it in seconds since `start` (the time of this read if the kernel gave no stamp).
+    fn receive_stamped(&self, buf: &mut [u8], start: Instant) -> std::io::Result<(usize, f64)> {
+        let mut iov = [IoSliceMut::new(buf)];
+        let mut control = nix::cmsg_space!(TimeSpec);
+        let message = recvmsg::<()>(
+            self.socket.as_raw_fd(),
+            &mut iov,
+            Some(&mut control),
+            MsgFlags::MSG_DONTWAIT,
+        )
+        .map_err(std::io::Error::from)?;
+        let read_s = start.elapsed().as_secs_f64();
+        // The kernel stamps on the wall clock; how long ago that was carries over to the
+        // monotonic clock of the run.
+        let wall_now = SystemTime::now()
+            .duration_since(SystemTime::UNIX_EPOCH)
+            .unwrap_or_default();
+        let mut arrived_s = read_s;
+        for control in message.cmsgs().map_err(std::io::Error::from)? {
+            if let ControlMessageOwned::ScmTimestampns(stamp) = control {
+                let stamp = Duration::from(stamp);
+                arrived_s = read_s - wall_now.saturating_sub(stamp).as_secs_f64();
+            }
+        }
+        Ok((message.bytes, arrived_s.max(0.0)))
     }
 }
 

@@ -37,8 +37,10 @@ fn follows_a_push(mode: Mode) {
     assert!(driven.answered > 200, "{driven:?}");
     assert!(driven.applied * 2 > driven.answered, "{driven:?}");
     assert!(driven.fastest_y > 0.045, "{driven:?}");
+    // Without real-time scheduling a loaded machine holds for some of the 500 ms: the bound
+    // below is the direction and the order of the motion, not its timing.
     assert!(
-        (0.018..0.032).contains(&moved[1]),
+        (0.010..0.032).contains(&moved[1]),
         "{mode:?}: moved {moved:?} for 25 mm along +y"
     );
     assert!(

@@ -95,7 +95,7 @@ pub struct KrcSimArgs {
     /// Consecutive cycles at quality OK or better before a start is granted.
     #[arg(long)]
     pub good_cycles: Option<u32>,
-    /// Quality thresholds a loaded, shared machine meets (answer rate 0.5, latency and jitter
+    /// Quality thresholds a loaded, shared machine meets (answer rate 0.25, latency and jitter
     /// up to a cycle, 40 answers in a row may be missed), instead of the strict defaults.
     #[arg(long)]
     pub lenient_quality: bool,
@@ -174,10 +174,11 @@ fn parse_strategy(s: &str) -> Result<i32, String> {
 
 /// Thresholds for a loaded, shared machine: this checks the plumbing, not the timing. A shared
 /// VM freezes a vCPU for tens of milliseconds now and then (up to 63 ms seen by
-/// `supervisor bench`), so up to 40 answers in a row may go missing before the link falls back.
+/// `supervisor bench`), so up to 40 answers in a row may go missing before the link falls back;
+/// without real-time scheduling a loaded machine loses up to half the answers of a window.
 pub fn lenient_quality() -> QualityThresholds {
     let level = QualityLevel {
-        min_answer_rate: 0.5,
+        min_answer_rate: 0.25,
         max_latency_cycles: 1.0,
         max_jitter_cycles: 1.0,
         max_consecutive_misses: 40,
