@@ -15,23 +15,10 @@ use std::str::FromStr;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-/// Default robot base position in the world frame, m: at the side edge of the table, 0.6 m
-/// from the middle. A push along world y then passes the base sideways, so the distance to
-/// the TCP (0.51 m to 0.71 m over the default scenes) keeps the elbow between 55° and 100°,
-/// away from its 120° limit and from the stretched singularity. A base on the push line
-/// cannot cover a 0.3 m push with the flange pointing down at table height.
-pub const DEFAULT_BASE_POSITION: [f64; 3] = [0.6, 0.0, 0.0];
-/// Default yaw of the robot base about world z, degrees: the arm, bent toward base −x in its
-/// usual elbow-up pose, reaches over the table.
-pub const DEFAULT_BASE_YAW_DEG: f64 = 0.0;
-/// Default TCP position in the flange frame, m: 12 cm out along the flange axis (sensor
-/// plate and pusher).
-pub const DEFAULT_TOOL_OFFSET: [f64; 3] = [0.0, 0.0, 0.12];
-/// Default TCP orientation in the flange frame, roll-pitch-yaw degrees: half a turn about the
-/// flange y axis, so that the tool z axis points up when the flange points down. (Half a turn
-/// about x would do as well; about y it puts joint 7 near the middle of its range for the
-/// default base.)
-pub const DEFAULT_TOOL_RPY_DEG: [f64; 3] = [0.0, 180.0, 0.0];
+// The defaults are the robot file's, defined once with it.
+pub use shared_types::robot::{
+    DEFAULT_BASE_POSITION, DEFAULT_BASE_YAW_DEG, DEFAULT_TOOL_OFFSET, DEFAULT_TOOL_RPY_DEG,
+};
 
 /// Three comma-separated numbers on a command line, e.g. `0,-0.45,0`.
 #[derive(Clone, Copy, Debug, PartialEq)]

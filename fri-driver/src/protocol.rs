@@ -77,7 +77,7 @@ pub const GRANTED_START_BOOL: usize = 1;
 pub const FAULT_CODE_INT: usize = 2;
 
 /// KUKA's default FRI port on the remote PC: where the KRC sends its measurements.
-pub const DEFAULT_REMOTE_PORT: u16 = 49938;
+pub const DEFAULT_REMOTE_PORT: u16 = shared_types::robot::DEFAULT_KRC_PORT;
 
 /// The fault codes of `$FRI_TO_INT[2]`. The emulator reports the same code in
 /// `robot.error`. The codes are this project's own; KUKA's message numbers are not public.

@@ -19,12 +19,12 @@ use iceoryx2::prelude::ZeroCopySend;
 use crate::describe::{self, Code, Described, QUATERNION, VECTOR3};
 
 /// Bumped whenever any message layout changes; part of every type name.
-pub const LAYOUT_VERSION: u32 = 3;
+pub const LAYOUT_VERSION: u32 = 4;
 
 /// Position and orientation of a frame.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Pose.v3")]
+#[type_name("pushstack.Pose.v4")]
 pub struct Pose {
     /// Origin in the parent frame, m.
     #[describe(about = "Origin in the world frame", unit = "m", axes = VECTOR3)]
@@ -46,7 +46,7 @@ impl Default for Pose {
 /// Linear and angular velocity.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Twist.v3")]
+#[type_name("pushstack.Twist.v4")]
 pub struct Twist {
     /// m/s.
     #[describe(about = "Linear velocity", unit = "m/s", axes = VECTOR3, short = "v")]
@@ -59,7 +59,7 @@ pub struct Twist {
 /// Force then torque: the wrench the environment applies to the end-effector.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Wrench.v3")]
+#[type_name("pushstack.Wrench.v4")]
 pub struct Wrench {
     /// N.
     #[describe(about = "Force", unit = "N", axes = VECTOR3, short = "f")]
@@ -154,6 +154,12 @@ pub mod status {
     pub const SIMULATED: u32 = 1 << 4;
     /// The plant is shutting down; this is its last state.
     pub const SHUTTING_DOWN: u32 = 1 << 5;
+    /// A protective limit on the measured wrench was exceeded: the plant holds still for the
+    /// rest of its run (latched; [`RobotState::protective_stop`] says which limit).
+    pub const PROTECTIVE_STOP: u32 = 1 << 6;
+    /// The command would have carried the TCP out of the protective workspace box and was
+    /// clamped to its boundary.
+    pub const WORKSPACE_CLAMPED: u32 = 1 << 7;
 
     /// Every bit by name, for the forms of a message.
     pub const FLAGS: Flags = Flags {
@@ -193,14 +199,145 @@ pub mod status {
                 bit: SHUTTING_DOWN,
                 about: "The plant's last state",
             },
+            Flag {
+                name: "protective_stop",
+                bit: PROTECTIVE_STOP,
+                about: "A protective wrench limit was exceeded; holding still",
+            },
+            Flag {
+                name: "workspace_clamped",
+                bit: WORKSPACE_CLAMPED,
+                about: "Command clamped to the workspace box",
+            },
         ],
     };
+}
+
+/// One component of a wrench, as a protective stop names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum WrenchAxis {
+    /// Force along x.
+    Fx = 1,
+    /// Force along y.
+    Fy = 2,
+    /// Force along z.
+    Fz = 3,
+    /// Torque about x.
+    Tx = 4,
+    /// Torque about y.
+    Ty = 5,
+    /// Torque about z.
+    Tz = 6,
+}
+
+impl WrenchAxis {
+    /// In the order of [`Wrench::components`].
+    pub const ALL: [WrenchAxis; 6] = [
+        WrenchAxis::Fx,
+        WrenchAxis::Fy,
+        WrenchAxis::Fz,
+        WrenchAxis::Tx,
+        WrenchAxis::Ty,
+        WrenchAxis::Tz,
+    ];
+
+    /// As a person writes it: `F_z`, `tau_x`.
+    pub fn name(self) -> &'static str {
+        match self {
+            WrenchAxis::Fx => "F_x",
+            WrenchAxis::Fy => "F_y",
+            WrenchAxis::Fz => "F_z",
+            WrenchAxis::Tx => "tau_x",
+            WrenchAxis::Ty => "tau_y",
+            WrenchAxis::Tz => "tau_z",
+        }
+    }
+
+    /// `N` or `N·m`.
+    pub fn unit(self) -> &'static str {
+        if (self as u32) <= 3 {
+            "N"
+        } else {
+            "N·m"
+        }
+    }
+
+    /// A wrench axis code's readable names (0 is none), for the forms of a message.
+    pub const CODE: Code = Code {
+        name_about: "F_x .. tau_z, none or unknown",
+        name: |code| match code {
+            0 => Some("none"),
+            _ => WrenchAxis::try_from(code).ok().map(WrenchAxis::name),
+        },
+        in_tables: false,
+    };
+}
+
+impl TryFrom<u32> for WrenchAxis {
+    type Error = UnknownCode;
+    fn try_from(code: u32) -> Result<Self, Self::Error> {
+        WrenchAxis::ALL
+            .into_iter()
+            .find(|axis| *axis as u32 == code)
+            .ok_or(UnknownCode {
+                what: "wrench axis",
+                code,
+            })
+    }
+}
+
+/// The protective limit that stopped the plant, if one did.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
+#[type_name("pushstack.ProtectiveStop.v4")]
+pub struct ProtectiveStop {
+    /// The [`WrenchAxis`] whose limit was exceeded; 0 while none was.
+    #[describe(about = "Wrench axis whose limit was exceeded, 0 if none", code = WrenchAxis::CODE)]
+    pub axis: u32,
+    /// The measured value that exceeded the limit (N or N·m).
+    #[describe(about = "Measured value that exceeded the limit")]
+    pub value: f64,
+    /// The limit, a magnitude (N or N·m).
+    #[describe(about = "The limit exceeded, a magnitude")]
+    pub limit: f64,
+}
+
+impl ProtectiveStop {
+    /// The axis, if a stop happened.
+    pub fn axis(&self) -> Option<WrenchAxis> {
+        WrenchAxis::try_from(self.axis).ok()
+    }
+}
+
+impl std::fmt::Display for ProtectiveStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.axis() {
+            Some(axis) => {
+                // One decimal, unless that would read as the limit itself.
+                let value = self.value.abs();
+                let decimals = if (value * 10.0).round() / 10.0 > self.limit {
+                    1
+                } else {
+                    3
+                };
+                write!(
+                    f,
+                    "|{}| {value:.decimals$} {unit} > {} {unit}",
+                    axis.name(),
+                    self.limit,
+                    unit = axis.unit()
+                )
+            }
+            None => write!(f, "no protective stop"),
+        }
+    }
 }
 
 /// What the plant measured at the start of cycle `seq`. Published once per cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.RobotState.v3")]
+#[type_name("pushstack.RobotState.v4")]
 #[describe(about = "What the plant measured in one cycle")]
 pub struct RobotState {
     /// Cycle number, starting at 0, +1 per cycle.
@@ -239,6 +376,12 @@ pub struct RobotState {
     /// Commands rejected for non-finite values or unknown codes.
     #[describe(about = "Commands rejected as invalid")]
     pub commands_rejected: u64,
+    /// Commands clamped to the protective workspace box.
+    #[describe(about = "Commands clamped to the workspace box")]
+    pub workspace_clamped: u64,
+    /// The protective stop in force (latched), if any.
+    #[describe(about = "The protective stop in force, if any")]
+    pub protective_stop: ProtectiveStop,
     /// `CLOCK_MONOTONIC` when the plant published this state, ns (0: not stamped). The clock
     /// is system-wide, so a receiver's own reading minus this is the hop's latency.
     #[describe(local)]
@@ -266,7 +409,7 @@ pub mod command_flags {
 /// The controller's answer to one [`RobotState`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.TwistCommand.v3")]
+#[type_name("pushstack.TwistCommand.v4")]
 #[describe(about = "The controller's answer to one state")]
 pub struct TwistCommand {
     /// Command number, +1 per command.
@@ -391,7 +534,7 @@ pub mod action_flags {
 /// the one mapping to and from this record.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionParams.v3")]
+#[type_name("pushstack.ActionParams.v4")]
 pub struct ActionParams {
     /// Nominal speed of the action's main motion, m/s (reorient: turn rate, rad/s).
     #[describe(about = "Nominal speed of the main motion, m/s (reorient: rad/s)")]
@@ -463,7 +606,7 @@ pub struct ActionParams {
 /// The supervisor's order to start one action.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionCommand.v3")]
+#[type_name("pushstack.ActionCommand.v4")]
 #[describe(about = "The order to start one action")]
 pub struct ActionCommand {
     /// Action number, +1 per action, starting at 1.
@@ -605,7 +748,7 @@ impl TryFrom<u32> for EndReason {
 /// The controller's report on an action: sent when it starts and when it ends.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionStatus.v3")]
+#[type_name("pushstack.ActionStatus.v4")]
 #[describe(about = "The start or end of an action")]
 pub struct ActionStatus {
     /// `seq` of the action reported on.
@@ -653,7 +796,7 @@ pub const MAX_OBJECTS: usize = 16;
 /// Ground-truth object poses, published by a simulated plant only.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ObjectPoses.v3")]
+#[type_name("pushstack.ObjectPoses.v4")]
 #[describe(about = "Ground-truth object poses")]
 pub struct ObjectPoses {
     /// The `seq` of the robot state of the same cycle.
@@ -681,7 +824,7 @@ pub struct ObjectPoses {
 /// the driver once per cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.LinkDiagnostics.v3")]
+#[type_name("pushstack.LinkDiagnostics.v4")]
 #[describe(about = "Health of the robot link")]
 pub struct LinkDiagnostics {
     /// The `seq` of the robot state of the same cycle.
@@ -786,8 +929,13 @@ mod tests {
         assert_eq!(size_of::<Pose>(), 56);
         assert_eq!(size_of::<Twist>(), 48);
         assert_eq!(size_of::<Wrench>(), 48);
-        assert_eq!(size_of::<RobotState>(), 16 + 56 + 48 + 48 + 8 + 32 + 8);
-        assert_eq!(offset_of!(RobotState, sent_ns), 208);
+        assert_eq!(size_of::<ProtectiveStop>(), 24);
+        assert_eq!(
+            size_of::<RobotState>(),
+            16 + 56 + 48 + 48 + 8 + 32 + 8 + 24 + 8
+        );
+        assert_eq!(offset_of!(RobotState, protective_stop), 216);
+        assert_eq!(offset_of!(RobotState, sent_ns), 240);
         assert_eq!(offset_of!(RobotState, tcp_pose), 16);
         assert_eq!(offset_of!(RobotState, wrench), 120);
         assert_eq!(offset_of!(RobotState, wrench_frame), 168);
@@ -913,6 +1061,10 @@ mod tests {
             "commands_missed",
             "commands_clamped",
             "commands_rejected",
+            "workspace_clamped",
+            "protective_stop.axis",
+            "protective_stop.value",
+            "protective_stop.limit",
         ] {
             expected.push(name.to_string());
         }
@@ -926,7 +1078,7 @@ mod tests {
         assert_eq!(EndReason::CODE.known().count(), 10);
         assert_eq!(ActionOutcome::CODE.name_of(2), "failed");
         let bits: u32 = status::FLAGS.bits.iter().map(|f| f.bit).sum();
-        assert_eq!(bits, (status::SHUTTING_DOWN << 1) - 1);
+        assert_eq!(bits, (status::WORKSPACE_CLAMPED << 1) - 1);
     }
 
     #[test]

@@ -70,7 +70,7 @@ pub const MAX_FILE_BYTES: u64 = 1 << 20;
 /// exactly their length. Serde's own arrays read the first N elements and the TOML
 /// deserializer does not mind what is left unread, so `position = [0.0, 0.0, 0.3]` for a
 /// position in the plane would run with the third number silently dropped.
-mod exact {
+pub(crate) mod exact {
     use std::fmt;
 
     use serde::de::{self, IgnoredAny, SeqAccess, Visitor};
@@ -370,6 +370,10 @@ pub struct Task {
     /// An inline scene.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scene: Option<Scene>,
+    /// The robot file of the lab (see [`crate::robot`]), relative to the task file; the
+    /// supervisor's `--robot` overrides it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot_file: Option<String>,
     /// Where the object should end up.
     pub goal: Goal,
     /// Velocity limits enforced by controller and plant.
@@ -641,7 +645,7 @@ pub fn parse_scene(text: &str, source: &Path) -> Result<Scene, LoadError> {
 }
 
 /// Read a task or scene file, refusing anything but a regular file of a sane size.
-fn read(path: &Path) -> Result<String, LoadError> {
+pub(crate) fn read(path: &Path) -> Result<String, LoadError> {
     use std::io::Read;
 
     let refuse = |message: String| LoadError {
@@ -735,7 +739,10 @@ fn check_size(bytes: u64) -> Result<(), String> {
 /// The field an empty file's error names: the file has no field to point at.
 pub const WHOLE_FILE: &str = "(file)";
 
-fn deserialize<T: serde::de::DeserializeOwned>(text: &str, source: &Path) -> Result<T, LoadError> {
+pub(crate) fn deserialize<T: serde::de::DeserializeOwned>(
+    text: &str,
+    source: &Path,
+) -> Result<T, LoadError> {
     // Said plainly, rather than as the first missing field with no line (the error serde
     // would give): an empty file is usually a path mix-up or a write that did not happen.
     if is_blank(text) {
@@ -786,20 +793,20 @@ fn line_of_offset(text: &str, offset: usize) -> usize {
 
 /// A validation finding before it is placed in the file.
 #[derive(Debug)]
-struct Issue {
-    path: String,
-    message: String,
+pub(crate) struct Issue {
+    pub(crate) path: String,
+    pub(crate) message: String,
 }
 
 impl Issue {
-    fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
+    pub(crate) fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
         Self {
             path: path.into(),
             message: message.into(),
         }
     }
 
-    fn locate(self, text: &str, source: &Path) -> LoadError {
+    pub(crate) fn locate(self, text: &str, source: &Path) -> LoadError {
         LoadError {
             file: source.to_path_buf(),
             line: line_of_path(text, &self.path),
@@ -832,7 +839,11 @@ fn line_of_path(text: &str, path: &str) -> Option<usize> {
     best.map(|span| line_of_offset(text, span.start))
 }
 
-fn check(ok: bool, path: impl Into<String>, message: impl Into<String>) -> Result<(), Issue> {
+pub(crate) fn check(
+    ok: bool,
+    path: impl Into<String>,
+    message: impl Into<String>,
+) -> Result<(), Issue> {
     if ok {
         Ok(())
     } else {
@@ -840,7 +851,13 @@ fn check(ok: bool, path: impl Into<String>, message: impl Into<String>) -> Resul
     }
 }
 
-fn check_range(value: f64, lo: f64, hi: f64, path: String, unit: &str) -> Result<(), Issue> {
+pub(crate) fn check_range(
+    value: f64,
+    lo: f64,
+    hi: f64,
+    path: String,
+    unit: &str,
+) -> Result<(), Issue> {
     check(
         value.is_finite() && value >= lo && value <= hi,
         path,
@@ -848,7 +865,7 @@ fn check_range(value: f64, lo: f64, hi: f64, path: String, unit: &str) -> Result
     )
 }
 
-fn check_positive(value: f64, hi: f64, path: String, unit: &str) -> Result<(), Issue> {
+pub(crate) fn check_positive(value: f64, hi: f64, path: String, unit: &str) -> Result<(), Issue> {
     check(
         value.is_finite() && value > 0.0 && value <= hi,
         path,

@@ -30,6 +30,10 @@ pub struct PlantArgs {
     /// Realtime: the command deadline after each tick, µs.
     #[arg(long, default_value_t = plant::DEFAULT_COMMAND_DEADLINE_US)]
     pub deadline_us: u64,
+    /// The robot file whose protective limits the plant enforces (default: the defaults of
+    /// a robot file).
+    #[arg(long)]
+    pub robot: Option<std::path::PathBuf>,
 }
 
 impl PlantArgs {
@@ -41,6 +45,7 @@ impl PlantArgs {
             .option("timing", self.timing.as_ref().map(|p| p.display()))
             .option("cycles", self.cycles)
             .value("deadline-us", self.deadline_us)
+            .option("robot", self.robot.as_ref().map(|p| p.display()))
             .into_args()
     }
 }
@@ -54,6 +59,9 @@ pub fn main_with(args: PlantArgs) -> Result<()> {
     options.max_cycles = args.cycles;
     options.wait = args.service.wait_settings();
     options.command_deadline = std::time::Duration::from_micros(args.deadline_us);
+    if let Some(path) = &args.robot {
+        options.protective = shared_types::robot::load_robot_file(path)?.protective;
+    }
     plant::run(&started.task, &options)?;
     Ok(())
 }
@@ -70,6 +78,7 @@ mod tests {
             "--timing=/tmp/timing.csv",
             "--cycles=1234",
             "--deadline-us=321",
+            "--robot=/tmp/robot.toml",
         ];
         let line = ["plant"]
             .into_iter()

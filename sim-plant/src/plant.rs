@@ -24,11 +24,13 @@ use runtime::ipc::{Inbox, Outbox, Service, TopicKind};
 use runtime::plant::{
     idle, last_held, object_poses, robot_state, twist_in_world, GateReports, PlantLoop, Reading,
 };
+use runtime::protect::Protection;
 use runtime::timing::TimingLog;
 use runtime::wait::{await_message, plan_for_answer, Receive, WaitSettings, WaitStrategy};
 use runtime::{signals, ClockMode};
+use shared_types::robot::ProtectiveLimits;
 use shared_types::schema::ResolvedTask;
-use shared_types::{status, ObjectPoses, RobotState, Topics, TwistCommand};
+use shared_types::{status, ObjectPoses, RobotState, Topics, TwistCommand, Wrench};
 
 use crate::sensor::SensorModel;
 use crate::trace::Trace;
@@ -57,6 +59,8 @@ pub struct PlantOptions {
     pub command_deadline: Duration,
     /// Realtime: write every cycle's timestamps here at exit.
     pub timing: Option<PathBuf>,
+    /// The limits that protect the arm, from the robot file.
+    pub protective: ProtectiveLimits,
 }
 
 /// Default command deadline: leaves a tenth of the 1 ms cycle for the gate and the physics
@@ -76,6 +80,7 @@ impl PlantOptions {
             wait: WaitSettings::default(),
             command_deadline: Duration::from_micros(DEFAULT_COMMAND_DEADLINE_US),
             timing: None,
+            protective: ProtectiveLimits::default(),
         }
     }
 }
@@ -130,6 +135,7 @@ struct Plant {
     sensor: SensorModel,
     gate: CommandGate,
     reports: GateReports,
+    protection: Protection,
     dt_ns: u64,
     trace: Option<Trace>,
     ticker: Ticker,
@@ -193,6 +199,7 @@ impl Plant {
             sensor,
             gate,
             reports: GateReports::default(),
+            protection: Protection::new(options.protective.clone()),
             dt_ns,
             trace,
             ticker,
@@ -223,6 +230,7 @@ impl Plant {
             &reading(sensed),
             &self.last,
             &self.gate,
+            &self.protection,
             status::SIMULATED,
         );
         state.sent_ns = now_ns();
@@ -294,9 +302,15 @@ impl Plant {
 
     /// Passes the newest command through the gate and steps the world with it.
     fn apply(&mut self, sensed: &Sensed) -> Result<()> {
-        self.last = self
+        let admitted = self
             .reports
             .admit(&mut self.gate, self.newest.as_ref(), self.cycle);
+        self.last = self.protection.admit(
+            admitted,
+            &sensed.tcp.translation.vector,
+            &sensed.tcp.rotation,
+            self.world.dt(),
+        );
         let (linear, angular) = twist_in_world(&self.last, &sensed.tcp.rotation);
         self.world.step(linear, angular);
         if self.realtime && self.options.wait.strategy != WaitStrategy::Event {
@@ -324,6 +338,12 @@ impl PlantLoop for Plant {
         let tick = self.realtime.then(|| self.ticker.tick());
         let stamp_ns = self.cycle * self.dt_ns;
         let sensed = self.sense(stamp_ns);
+        // Checked before the state goes out, so that the state carrying the wrench over the
+        // limit also carries the stop.
+        self.protection.check_wrench(&Wrench {
+            force: sensed.force.into(),
+            torque: sensed.torque.into(),
+        });
         self.publish_state(&sensed, stamp_ns, tick)?;
         let poses = object_poses(self.cycle, stamp_ns, self.world.object_poses());
         let stop = signals::stop_requested();
@@ -365,6 +385,7 @@ impl PlantLoop for Plant {
             &reading(&sensed),
             &self.last,
             &self.gate,
+            &self.protection,
             status::SIMULATED,
         );
         self.states.send(last_held(state))?;

@@ -355,7 +355,8 @@ fn run_stack(
         tracing::warn!("could not clean up dead iceoryx2 nodes: {e:#}");
     }
     // The same subscribers as `supervisor run`, so that the plant notifies as many listeners.
-    let mut stack = Stack::open(task, &instance, dir, ClockMode::Realtime)?;
+    let robot = shared_types::robot::RobotFile::default();
+    let mut stack = Stack::open(task, &robot, &instance, dir, ClockMode::Realtime)?;
     let timing = dir.join("stack-timing.csv");
     let plant_rt = dir.join("plant.rt");
     let controller_rt = dir.join("controller.rt");
@@ -560,6 +561,7 @@ fn lockstep_speed(task: &ResolvedTask, exe: &Path) -> Result<LockstepSpeed> {
             record: None,
             plant: crate::run::PlantChoice::Sim,
             start_step: crate::health::DEFAULT_START_STEP,
+            robot: Default::default(),
         },
     )?;
     Ok(LockstepSpeed {

@@ -9,13 +9,16 @@ use std::time::Duration;
 
 use anyhow::{anyhow, Result};
 use controller::ControllerArgs;
-use fri_driver::driver::DriverArgs;
+use fri_driver::driver::config::Six;
+use fri_driver::driver::{DriverArgs, KrcWrenchFrame, Mode, TauZSource};
+use fri_driver::mounting::{MountingArgs, Triple};
 use krc_emulator::sim::KrcSimArgs;
 use recorder::RecorderArgs;
 use runtime::rt::{CoreMap, CONTROLLER_PRIORITY, KRC_PRIORITY, PLANT_PRIORITY};
 use runtime::service::ServiceArgs;
 use runtime::wait::{WaitSettings, WaitStrategy};
 use runtime::ClockMode;
+use shared_types::robot::{self, RobotFile};
 use sim_plant::PlantArgs;
 
 use crate::bench::BenchArgs;
@@ -91,6 +94,10 @@ pub struct StackSpec {
     pub instance: String,
     /// The resolved task file.
     pub task_file: PathBuf,
+    /// The robot file of the run, as resolved and written beside the task.
+    pub robot_file: PathBuf,
+    /// What it holds.
+    pub robot: RobotFile,
     /// Clock mode.
     pub clock: ClockMode,
 }
@@ -216,6 +223,7 @@ pub fn plant(spec: &StackSpec, placement: Placement, trace: Option<PathBuf>) -> 
     placement.apply(&mut service);
     let mut args: PlantArgs = with_defaults(service.to_args())?;
     args.trace = trace;
+    args.robot = Some(spec.robot_file.clone());
     Ok(args)
 }
 
@@ -250,14 +258,42 @@ pub fn fri_driver(spec: &StackSpec, krc: Option<IpAddr>, port: u16) -> Result<Dr
     match krc {
         Some(krc) => {
             args.krc = krc;
-            args.bind = None;
+            args.bind = spec.robot.krc.as_ref().and_then(|k| k.bind);
         }
         None => {
             args.krc = IpAddr::V4(Ipv4Addr::LOCALHOST);
             args.bind = Some(IpAddr::V4(Ipv4Addr::LOCALHOST));
         }
     }
+    let control = &spec.robot.control;
+    args.mode = match control.mode {
+        robot::ControlMode::Cartesian => Mode::Cartesian,
+        robot::ControlMode::Joint => Mode::Joint,
+    };
+    args.tau_z_source = match control.tau_z_source {
+        robot::TauZSource::Joint7 => TauZSource::Joint7,
+        robot::TauZSource::Tcp => TauZSource::Tcp,
+    };
+    args.krc_wrench_frame = match control.krc_wrench_frame {
+        robot::KrcWrenchFrame::Flange => KrcWrenchFrame::Flange,
+        robot::KrcWrenchFrame::Base => KrcWrenchFrame::Base,
+    };
+    args.cart_stiffness = Six(control.cart_stiffness);
+    args.cart_damping = Six(control.cart_damping);
+    args.joint_limit_margin_deg = control.joint_limit_margin_deg;
+    args.mounting = mounting(&spec.robot);
+    args.robot = Some(spec.robot_file.clone());
     Ok(args)
+}
+
+/// Where the robot file puts the base and the tool, as the driver and the emulator take it.
+fn mounting(robot: &RobotFile) -> MountingArgs {
+    MountingArgs {
+        base_position: Triple(robot.base.position),
+        base_yaw_deg: robot.base.yaw_deg,
+        tool_offset: Triple(robot.tool.offset),
+        tool_rpy_deg: Triple(robot.tool.rpy_deg),
+    }
 }
 
 /// The KRC emulator, with the stack's scene as its physics, sending to the driver's `port`.
@@ -269,6 +305,8 @@ pub fn krc_sim(spec: &StackSpec, port: u16) -> Result<KrcSimArgs> {
     args.clock = ClockMode::Realtime;
     args.port = port;
     args.rt_priority = KRC_PRIORITY;
+    // The emulated arm stands where the robot file puts the real one.
+    args.mounting = mounting(&spec.robot);
     // The real thresholds are not public; on a shared machine the strict defaults trip over
     // scheduling hiccups a lab PC would not have.
     args.lenient_quality = true;
@@ -285,6 +323,8 @@ mod tests {
         StackSpec {
             instance: "1234-abcd".into(),
             task_file: PathBuf::from("/tmp/pushstack/1234-abcd/task.toml"),
+            robot_file: PathBuf::from("/tmp/pushstack/1234-abcd/robot.toml"),
+            robot: RobotFile::default(),
             clock,
         }
     }

@@ -8,7 +8,9 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use runtime::ipc::{liveness, Inbox, Liveness};
 use runtime::ClockMode;
-use shared_types::{LinkDiagnostics, ObjectPoses, RobotState, TwistCommand};
+use shared_types::{
+    status, LinkDiagnostics, ObjectPoses, ProtectiveStop, RobotState, TwistCommand,
+};
 
 /// A reason to stop the task.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,6 +57,8 @@ pub enum Fault {
         /// How many so far.
         count: u64,
     },
+    /// The plant stopped on a protective limit of the robot file and holds still.
+    ProtectiveStop(ProtectiveStop),
     /// The task's plant-time budget is spent.
     TaskTimeout {
         /// s.
@@ -91,6 +95,7 @@ impl fmt::Display for Fault {
                 f,
                 "the plant rejected {count} invalid twist command(s) (non-finite value or unknown frame; the plant's log names the field)"
             ),
+            Fault::ProtectiveStop(stop) => write!(f, "protective stop: {stop}"),
             Fault::TaskTimeout { seconds } => write!(f, "task timeout of {seconds} s (plant time) passed"),
             Fault::Interrupted { signal } => write!(f, "interrupted by signal {signal}"),
         }
@@ -274,6 +279,13 @@ impl Watch {
             return Ok(Some(Fault::PlantSilent {
                 millis: silence.as_millis(),
             }));
+        }
+        // Latched by the plant: every state after the stop carries it.
+        if let Some(state) = self
+            .last_state
+            .filter(|s| s.status & status::PROTECTIVE_STOP != 0)
+        {
+            return Ok(Some(Fault::ProtectiveStop(state.protective_stop)));
         }
         if let (Some(state), Some(command)) = (self.last_state, self.last_command) {
             let lag = state.seq.saturating_sub(command.answers_state);

@@ -13,6 +13,7 @@ pub mod claim;
 pub mod health;
 pub mod launch;
 pub mod reproduce;
+pub mod robot;
 pub mod run;
 pub mod sequencer;
 pub mod soak;
@@ -68,9 +69,24 @@ pub enum Command {
         /// runs on the wall clock.
         #[arg(long, default_value = "sim", value_parser = ["sim", "fri"])]
         plant: String,
-        /// Address of the robot controller (KRC) for `--plant fri`, e.g. 192.168.0.20:49938.
+        /// Address of the robot controller (KRC) for `--plant fri`, e.g. 192.168.0.20:49938
+        /// (overrides the robot file's `[krc]`).
         #[arg(long)]
         krc: Option<std::net::SocketAddr>,
+        /// The lab's robot file (TOML): KRC address, control mode, tool, base, impedance and
+        /// the protective limits every plant enforces. Overrides the task's `robot_file`;
+        /// without either, the emulated robot's defaults apply.
+        #[arg(long)]
+        robot: Option<PathBuf>,
+        /// FRI control mode, `cartesian` or `joint` (overrides the robot file).
+        #[arg(long, value_parser = robot::parse_mode)]
+        mode: Option<shared_types::robot::ControlMode>,
+        /// Source of tau_z on the FRI plant, `joint7` or `tcp` (overrides the robot file).
+        #[arg(long, value_parser = robot::parse_tau_z_source)]
+        tau_z_source: Option<shared_types::robot::TauZSource>,
+        /// TCP position in the flange frame, m: X,Y,Z (overrides the robot file).
+        #[arg(long, value_parser = robot::parse_tool_offset, allow_hyphen_values = true)]
+        tool_offset: Option<[f64; 3]>,
         /// Write the summary as JSON here.
         #[arg(long)]
         summary: Option<PathBuf>,
@@ -264,6 +280,10 @@ pub fn main_with(cli: Cli) -> ExitCode {
             record,
             plant,
             krc,
+            robot,
+            mode,
+            tau_z_source,
+            tool_offset,
             quiet,
             json,
             start_timeout,
@@ -279,6 +299,20 @@ pub fn main_with(cli: Cli) -> ExitCode {
                     }
                 },
                 None => default_task(),
+            };
+            let flags = robot::RobotFlags {
+                file: robot,
+                krc,
+                mode,
+                tau_z_source,
+                tool_offset,
+            };
+            let robot = match robot::resolve(&task, &flags) {
+                Ok(robot) => robot,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(EXIT_BAD_INPUT);
+                }
             };
             let fri = plant == "fri";
             let clock = clock.unwrap_or(if fri {
@@ -302,6 +336,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 record: None,
                 plant: run::PlantChoice::Sim,
                 start_step: std::time::Duration::from_secs_f64(start_timeout),
+                robot: robot.clone(),
             };
             let mut options = options;
             if fri {
@@ -315,7 +350,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
                     );
                     return ExitCode::from(EXIT_BAD_INPUT);
                 }
-                options.plant = run::PlantChoice::Fri(krc);
+                options.plant = run::PlantChoice::Fri(robot::krc_address(&robot));
             } else if krc.is_some() {
                 eprintln!("error: --krc needs --plant fri");
                 return ExitCode::from(EXIT_BAD_INPUT);

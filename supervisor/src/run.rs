@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use runtime::rt::CoreMap;
 use runtime::{signals, ClockMode};
+use shared_types::robot::RobotFile;
 use shared_types::schema::ResolvedTask;
 use shared_types::{ActionStatus, UnknownCode};
 
@@ -40,6 +41,8 @@ pub struct RunOptions {
     pub plant: PlantChoice,
     /// Bound of each start-up step (recorder ready, first state, first command).
     pub start_step: Duration,
+    /// The robot file of the run, resolved (its protective limits apply to every plant).
+    pub robot: RobotFile,
 }
 
 /// The plant behind the stack.
@@ -83,7 +86,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         Ok(n) => tracing::info!("removed the resources of {n} dead iceoryx2 nodes"),
         Err(e) => tracing::warn!("could not clean up dead iceoryx2 nodes: {e:#}"),
     }
-    let mut stack = Stack::open(task, &instance, claim.dir(), options.clock)?;
+    let mut stack = Stack::open(task, &options.robot, &instance, claim.dir(), options.clock)?;
     stack.watch.set_start_step(options.start_step);
     let exe = match &options.service_exe {
         Some(exe) => exe.clone(),

@@ -9,6 +9,7 @@ use anyhow::{Context, Result};
 use iceoryx2::node::Node;
 use runtime::ipc::{Inbox, Outbox, TopicKind};
 use runtime::ClockMode;
+use shared_types::robot::RobotFile;
 use shared_types::schema::ResolvedTask;
 use shared_types::{ActionCommand, ActionOrder, ActionStatus, Topics, UnknownCode};
 
@@ -59,19 +60,27 @@ pub struct Stack<'t> {
 }
 
 impl<'t> Stack<'t> {
-    /// Write the task into `dir` (created if need be) for the services to read, and open the
+    /// Write the task and the robot file into `dir` (created if need be) for the services to read, and open the
     /// supervisor's ports on `instance`.
     pub fn open(
         task: &'t ResolvedTask,
+        robot: &RobotFile,
         instance: &str,
         dir: &Path,
         clock: ClockMode,
     ) -> Result<Self> {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         let task_file = dir.join("task.toml");
-        let text = toml::to_string(&task.task).context("cannot serialise the task")?;
+        // The robot file is resolved already: the services read the one written here.
+        let mut resolved = task.task.clone();
+        resolved.robot_file = None;
+        let text = toml::to_string(&resolved).context("cannot serialise the task")?;
         std::fs::write(&task_file, text)
             .with_context(|| format!("cannot write {}", task_file.display()))?;
+        let robot_file = dir.join("robot.toml");
+        let text = toml::to_string(robot).context("cannot serialise the robot file")?;
+        std::fs::write(&robot_file, text)
+            .with_context(|| format!("cannot write {}", robot_file.display()))?;
         let node = runtime::ipc::node("supervisor", instance)?;
         let (actions, reports, watch) = supervisor_ports(&node, instance, clock)?;
         Ok(Self {
@@ -79,6 +88,8 @@ impl<'t> Stack<'t> {
             spec: StackSpec {
                 instance: instance.to_string(),
                 task_file,
+                robot_file,
+                robot: robot.clone(),
                 clock,
             },
             actions,

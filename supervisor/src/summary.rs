@@ -92,6 +92,8 @@ pub struct Summary {
     pub clamped_commands: u64,
     /// Commands the plant rejected.
     pub rejected_commands: u64,
+    /// Commands the plant clamped to the robot file's workspace box.
+    pub workspace_clamped: u64,
 }
 
 fn yaw_of(pose: &Pose) -> f64 {
@@ -233,6 +235,7 @@ pub fn judge(task: &ResolvedTask, run: RunRecord) -> Summary {
         missed_commands: final_state.map_or(0, |s| s.commands_missed),
         clamped_commands: final_state.map_or(0, |s| s.commands_clamped),
         rejected_commands: final_state.map_or(0, |s| s.commands_rejected),
+        workspace_clamped: final_state.map_or(0, |s| s.workspace_clamped),
     }
 }
 
@@ -302,8 +305,13 @@ impl std::fmt::Display for Summary {
         )?;
         write!(
             f,
-            "  cycles:          {} ({} missed commands, {} clamped, {} rejected)",
-            self.cycles, self.missed_commands, self.clamped_commands, self.rejected_commands
+            "  cycles:          {} ({} missed commands, {} clamped, {} rejected, {} held at \
+             the workspace boundary)",
+            self.cycles,
+            self.missed_commands,
+            self.clamped_commands,
+            self.rejected_commands,
+            self.workspace_clamped
         )?;
         if let Some(path) = &self.recording {
             write!(f, "\n  recording:       {path}")?;

@@ -106,6 +106,7 @@ fn two_stacks_run_at_the_same_time_without_interfering() {
                 record: None,
                 plant: supervisor::run::PlantChoice::Sim,
                 start_step: supervisor::health::DEFAULT_START_STEP,
+                robot: Default::default(),
             };
             let task = task.clone();
             std::thread::spawn(move || run(&task, &options).expect("stack runs"))

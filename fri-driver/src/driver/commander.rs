@@ -2,9 +2,11 @@
 //! commands, the admitted twist integrated into the commanded frame (Cartesian mode) or joint
 //! positions (joint mode) while it does.
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Vector3};
 use runtime::gate::{Admitted, CommandGate};
 use runtime::plant::{idle, GateReports};
+use runtime::protect::{clamp_to_box, Protection};
+use shared_types::robot::ProtectiveLimits;
 use shared_types::TwistCommand;
 
 use crate::codec::{Cmd, Msr};
@@ -43,6 +45,8 @@ pub struct Commander {
     /// Joint mode: the commanded joint positions.
     joint_command: Option<JointVector>,
     reports: GateReports,
+    /// The protective limits, applied after the gate.
+    protection: Protection,
     reported_joint_step: bool,
     reported_cycle_time: bool,
     /// The drives' power in the last measurement.
@@ -57,6 +61,7 @@ impl Commander {
         impedance: CartImpedance,
         motion: MotionLimits,
         cart_mirror: CartMirror,
+        protective: ProtectiveLimits,
     ) -> Self {
         Commander {
             mode,
@@ -68,6 +73,7 @@ impl Commander {
             tcp_command: None,
             joint_command: None,
             reports: GateReports::default(),
+            protection: Protection::new(protective),
             reported_joint_step: false,
             reported_cycle_time: false,
             powered: true,
@@ -77,6 +83,26 @@ impl Commander {
     /// The TCP twist commanded in the last cycle, base frame.
     pub fn twist(&self) -> TcpTwist {
         self.limiter.current()
+    }
+
+    /// The protective limits and what they did.
+    pub fn protection(&self) -> &Protection {
+        &self.protection
+    }
+
+    /// The same, to check a measured wrench against.
+    pub fn protection_mut(&mut self) -> &mut Protection {
+        &mut self.protection
+    }
+
+    /// Where the TCP is commanded to be in the world, else where it is measured: what the
+    /// workspace box bounds. In Cartesian impedance the commanded frame is what the arm is
+    /// pulled toward, so it is what must stay inside.
+    fn tcp_position_in_world(&self, measured: &Measured) -> Vector3<f64> {
+        match &self.tcp_command {
+            Some(tcp) => (self.mounting.base_in_world * tcp).translation.vector,
+            None => measured.tcp_in_world.translation.vector,
+        }
     }
 
     /// The commanded TCP in the base frame (while commanding).
@@ -157,17 +183,36 @@ impl Commander {
             self.keep_last(&mut cmd);
             return (cmd, idle());
         };
+        let position = self.tcp_position_in_world(measured);
+        let admitted =
+            self.protection
+                .admit(admitted, &position, &measured.tcp_in_world.rotation, dt);
         let target = admitted_in_base(
             &admitted,
             &measured.tcp_in_world.rotation,
             &self.mounting.base_in_world.rotation,
         );
-        let twist = self.limiter.step(
+        let mut twist = self.limiter.step(
             &target,
             self.motion.max_linear_accel,
             self.motion.max_angular_accel,
             dt,
         );
+        // The acceleration limit may still carry the TCP on after the target was clamped:
+        // the step itself stays inside the box too.
+        let base = self.mounting.base_in_world.rotation;
+        let mut linear = base * twist.linear;
+        let limits = self.protection.limits();
+        if clamp_to_box(
+            &mut linear,
+            &position,
+            &limits.workspace_min,
+            &limits.workspace_max,
+            dt,
+        ) {
+            twist.linear = base.inverse() * linear;
+            self.limiter.set_current(twist);
+        }
         match self.mode {
             Mode::Cartesian => self.cartesian(&mut cmd, &twist, dt),
             Mode::Joint => self.joint(&mut cmd, msr, measured, &twist, dt),
@@ -212,7 +257,8 @@ impl Commander {
             &tcp.translation.vector,
             &measured.flange_in_base.translation.vector,
         );
-        let caps = joint_speed_caps(self.motion.joint_speed_scale);
+        let protective_cap = self.protection.limits().max_joint_speed_deg_s.to_radians();
+        let caps = joint_speed_caps(self.motion.joint_speed_scale).map(|c| c.min(protective_cap));
         let next = match joint_step(
             &msr.jacobian_natural(),
             &flange,

@@ -6,6 +6,7 @@ use std::time::Duration;
 use anyhow::{bail, Context, Result};
 use runtime::gate::GateLimits;
 use runtime::service::ServiceArgs;
+use shared_types::robot::{load_robot_file, ProtectiveLimits};
 use shared_types::schema::Limits;
 
 use crate::codec::CmdFlags;
@@ -100,16 +101,11 @@ impl std::fmt::Display for Six {
     }
 }
 
-/// Default Cartesian stiffness: N/m along x, y, z, then N·m/rad about x, y, z. Stiff enough
-/// that the pusher tracks the commanded frame within millimetres at pushing forces, soft
-/// enough to absorb a contact.
-pub const DEFAULT_CART_STIFFNESS: [f64; 6] = [2000.0, 2000.0, 2000.0, 200.0, 200.0, 200.0];
-/// Default Cartesian damping (normalised).
-pub const DEFAULT_CART_DAMPING: [f64; 6] = [0.7; 6];
-/// Highest translational stiffness the LWR accepts (as used by public drivers), N/m.
-pub const MAX_CART_STIFFNESS_LINEAR: f64 = 5000.0;
-/// Highest rotational stiffness the LWR accepts (as used by public drivers), N·m/rad.
-pub const MAX_CART_STIFFNESS_ANGULAR: f64 = 300.0;
+// The defaults and ceilings are the robot file's, defined once with it.
+pub use shared_types::robot::{
+    DEFAULT_CART_DAMPING, DEFAULT_CART_STIFFNESS, MAX_CART_STIFFNESS_ANGULAR,
+    MAX_CART_STIFFNESS_LINEAR,
+};
 
 /// Command line of the driver process.
 #[derive(Debug, Clone, clap::Parser)]
@@ -187,6 +183,10 @@ pub struct DriverArgs {
     /// Longest silence of the KRC once measurements flow, ms.
     #[arg(long, default_value_t = Timeouts::DEFAULT.link.as_secs_f64() * 1e3)]
     pub link_timeout_ms: f64,
+    /// The robot file whose protective limits the driver enforces (default: the defaults of
+    /// a robot file). Its other settings reach the driver as the options above.
+    #[arg(long)]
+    pub robot: Option<std::path::PathBuf>,
 }
 
 impl DriverArgs {
@@ -215,6 +215,7 @@ impl DriverArgs {
             .value("stop-timeout-s", self.stop_timeout_s)
             .choice("wait", self.wait)
             .value("link-timeout-ms", self.link_timeout_ms)
+            .option("robot", self.robot.as_ref().map(|p| p.display()))
             .into_args()
     }
 }
@@ -250,7 +251,9 @@ impl MotionLimits {
         max_linear_accel: 10.0,
         max_angular_accel: 50.0,
         joint_speed_scale: 0.5,
-        joint_limit_margin_rad: 2.0 * std::f64::consts::PI / 180.0,
+        joint_limit_margin_rad: shared_types::robot::DEFAULT_JOINT_LIMIT_MARGIN_DEG
+            * std::f64::consts::PI
+            / 180.0,
         dls_damping: 0.05,
         pose_gain: 5.0,
     };
@@ -378,6 +381,8 @@ pub struct DriverOptions {
     pub timeouts: Timeouts,
     /// How to wait for measurements.
     pub wait: Wait,
+    /// The limits that protect the arm, from the robot file.
+    pub protective: ProtectiveLimits,
 }
 
 fn positive(name: &str, v: f64) -> Result<()> {
@@ -445,6 +450,7 @@ impl DriverOptions {
             gate: gate_limits(limits),
             timeouts: Timeouts::DEFAULT,
             wait: Wait::Block,
+            protective: ProtectiveLimits::default(),
         }
     }
 
@@ -481,6 +487,10 @@ impl DriverOptions {
             },
             wait: args.wait,
             krc: args.krc,
+            protective: match &args.robot {
+                Some(path) => load_robot_file(path)?.protective,
+                None => ProtectiveLimits::default(),
+            },
             ..DriverOptions::new(
                 &args.service.instance,
                 SocketAddr::new(bind, args.port),
@@ -540,6 +550,7 @@ mod tests {
             "--stop-timeout-s=2.5",
             "--wait=spin",
             "--link-timeout-ms=33.3",
+            "--robot=/tmp/robot.toml",
         ];
         let line = ["fri-driver"]
             .into_iter()

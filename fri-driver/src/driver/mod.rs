@@ -31,7 +31,7 @@ use runtime::gate::{Admitted, CommandGate};
 use runtime::ipc::{Inbox, Outbox, Service, TopicKind};
 use runtime::plant::{idle, last_held, robot_state, PlantLoop};
 use runtime::{signals, ClockMode};
-use shared_types::{LinkDiagnostics, RobotState, Topics, Twist, TwistCommand};
+use shared_types::{LinkDiagnostics, RobotState, Topics, Twist, TwistCommand, Wrench};
 
 use crate::protocol::{describe_fault_code, quality_name};
 
@@ -164,6 +164,7 @@ impl<'a> Loop<'a> {
                 options.impedance,
                 options.motion,
                 options.cart_mirror,
+                options.protective.clone(),
             ),
             reading: WrenchReading {
                 frame: options.krc_wrench_frame,
@@ -270,12 +271,18 @@ impl<'a> Loop<'a> {
         let twist_in_world = self.commander.twist().rotated(&base_rotation);
         // Not stamped: publish stamps serve the simulated stack's latency bench; the FRI
         // link reports its own latency in the link diagnostics.
+        let reading = measured.reading(&twist_in_world);
+        self.commander.protection_mut().check_wrench(&Wrench {
+            force: reading.force.into(),
+            torque: reading.torque.into(),
+        });
         let state = robot_state(
             seq,
             stamp_ns,
-            &measured.reading(&twist_in_world),
+            &reading,
             &self.last,
             &self.gate,
+            self.commander.protection(),
             0,
         );
         let (cmd, admitted) = self.commander.next(

@@ -97,6 +97,12 @@ impl TwistLimiter {
         self.current
     }
 
+    /// Replaces the twist of the last step, e.g. by one clamped to a boundary: the next step
+    /// starts from what was commanded.
+    pub fn set_current(&mut self, twist: TcpTwist) {
+        self.current = twist;
+    }
+
     /// Back to rest at once: for when the KRC is not executing commands, so nothing moves.
     pub fn reset(&mut self) {
         self.current = TcpTwist::zero();

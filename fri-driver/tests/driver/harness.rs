@@ -65,6 +65,8 @@ pub fn driver_options(instance: &str) -> DriverOptions {
 pub struct Snapshot {
     pub state: Option<InterfaceState>,
     pub counters: Counters,
+    /// The fastest any joint's setpoint moved from one cycle to the next so far, deg/s.
+    pub fastest_joint_deg_s: f64,
 }
 
 /// A running driver and emulator.
@@ -101,6 +103,9 @@ impl Stack {
             let snapshot = snapshot.clone();
             thread::spawn(move || {
                 let mut emu = KrcEmulator::new(config).expect("valid emulator configuration");
+                let cycle_s = emu.config().cycle_time_s();
+                let mut last_setpoint = emu.joint_setpoint();
+                let mut fastest_joint_deg_s: f64 = 0.0;
                 let runner = LoopbackRunner::bind(UdpConfig {
                     remote: driver_addr,
                     max_cycles: Some(max_cycles),
@@ -113,10 +118,17 @@ impl Stack {
                         &|| stop.load(Ordering::Relaxed),
                         |_| None,
                         |emu, d| {
+                            let setpoint = emu.joint_setpoint();
+                            for (now, before) in setpoint.iter().zip(last_setpoint) {
+                                let speed = (now - before).abs().to_degrees() / cycle_s;
+                                fastest_joint_deg_s = fastest_joint_deg_s.max(speed);
+                            }
+                            last_setpoint = setpoint;
                             if let Ok(mut s) = snapshot.lock() {
                                 *s = Snapshot {
                                     state: Some(d.msr.intf.state),
                                     counters: emu.counters(),
+                                    fastest_joint_deg_s,
                                 };
                             }
                         },

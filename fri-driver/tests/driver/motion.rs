@@ -80,6 +80,48 @@ fn joint_mode_follows_a_twist_through_the_measured_jacobian() {
     follows_a_push(Mode::Joint);
 }
 
+/// Joint mode, driving at 5 cm/s for `duration` with the robot file's joint speed cap at
+/// `cap_deg_s`: the fastest joint setpoint change the emulator saw, deg/s, and how far the TCP
+/// moved along +y.
+fn fastest_joint_under_a_cap(cap_deg_s: f64, duration: Duration) -> (f64, f64) {
+    let name = instance("joint-cap");
+    let mut probe = Probe::open(&name);
+    let mut options = fri_driver::driver::DriverOptions {
+        mode: Mode::Joint,
+        ..driver_options(&name)
+    };
+    options.protective.max_joint_speed_deg_s = cap_deg_s;
+    let stack = Stack::start(options, lenient_config(), 20_000);
+    probe.until_commanding();
+    probe.listen(Duration::from_millis(20));
+    let start = probe.position();
+    probe.drive([0.0, 0.05, 0.0], duration);
+    probe.listen(Duration::from_millis(100));
+    let moved = probe.position()[1] - start[1];
+    let fastest = stack.snapshot().fastest_joint_deg_s;
+    stack.stop(Duration::from_secs(3));
+    (fastest, moved)
+}
+
+#[test]
+fn the_joint_speed_cap_of_the_robot_file_bounds_every_joint_step() {
+    let _slot = realtime();
+    // Uncapped (the ceiling), the push turns some joint faster than 2 deg/s; capped at 1 deg/s
+    // no joint setpoint moves faster, whatever the twist asks, and the TCP covers less ground.
+    let (free, moved_free) = fastest_joint_under_a_cap(110.0, Duration::from_millis(500));
+    let (capped, moved_capped) = fastest_joint_under_a_cap(1.0, Duration::from_millis(500));
+    assert!(free > 2.0, "uncapped: fastest joint {free} deg/s");
+    // The setpoint travels as f32: a few ulps of a radian per cycle on top of the cap.
+    assert!(
+        capped <= 1.02,
+        "capped at 1 deg/s: fastest joint {capped} deg/s"
+    );
+    assert!(
+        moved_capped > 0.0 && moved_capped < moved_free,
+        "moved {moved_capped} m capped, {moved_free} m free"
+    );
+}
+
 #[test]
 fn a_stale_controller_makes_the_driver_hold_while_it_keeps_answering() {
     let _slot = realtime();

@@ -11,6 +11,7 @@ pub mod ipc;
 pub mod logging;
 pub mod paths;
 pub mod plant;
+pub mod protect;
 pub mod rt;
 pub mod service;
 pub mod signals;

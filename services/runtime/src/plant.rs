@@ -15,6 +15,7 @@ use shared_types::{
 };
 
 use crate::gate::{Admitted, CommandGate};
+use crate::protect::Protection;
 
 /// A plant process after its set-up.
 pub trait PlantLoop {
@@ -94,8 +95,9 @@ pub struct Reading {
     pub torque: Vector3<f64>,
 }
 
-/// The robot state of cycle `seq`. `last` is the gate's decision applied during the previous
-/// cycle; `kind` the status bits that say what the plant is ([`status::SIMULATED`] or none).
+/// The robot state of cycle `seq`. `last` is the decision applied during the previous cycle
+/// (the gate's, after the protective limits); `kind` the status bits that say what the plant
+/// is ([`status::SIMULATED`] or none).
 /// `sent_ns` is left 0 for the plant to stamp right before publishing, if it does.
 pub fn robot_state(
     seq: u64,
@@ -103,9 +105,10 @@ pub fn robot_state(
     reading: &Reading,
     last: &Admitted,
     gate: &CommandGate,
+    protection: &Protection,
     kind: u32,
 ) -> RobotState {
-    RobotState {
+    let mut state = RobotState {
         seq,
         stamp_ns,
         tcp_pose: pose(&reading.tcp),
@@ -123,16 +126,22 @@ pub fn robot_state(
         commands_missed: gate.missed,
         commands_clamped: gate.clamped,
         commands_rejected: gate.rejected,
+        workspace_clamped: 0,
+        protective_stop: Default::default(),
         sent_ns: 0,
-    }
+    };
+    protection.report(&mut state);
+    state
 }
 
 /// The last state a plant publishes: `state` held and flagged [`status::SHUTTING_DOWN`], so
 /// that every subscriber knows the plant is gone and nothing moves any more. What the plant
-/// is ([`status::SIMULATED`]) stays; the decision bits give way to the hold.
+/// is ([`status::SIMULATED`]) and a protective stop (latched) stay; the decision bits give way
+/// to the hold.
 pub fn last_held(state: RobotState) -> RobotState {
+    let kept = state.status & (status::SIMULATED | status::PROTECTIVE_STOP);
     RobotState {
-        status: status::HOLDING | status::SHUTTING_DOWN | (state.status & status::SIMULATED),
+        status: status::HOLDING | status::SHUTTING_DOWN | kept,
         sent_ns: 0,
         ..state
     }
@@ -212,6 +221,10 @@ mod tests {
         })
     }
 
+    fn unlimited() -> Protection {
+        Protection::new(Default::default())
+    }
+
     fn reading() -> Reading {
         Reading {
             tcp: Isometry3::new(Vector3::new(0.1, 0.2, 0.3), Vector3::z() * 0.5),
@@ -237,7 +250,15 @@ mod tests {
         };
         let last = gate.admit(Some(&command), 6);
         assert_eq!(gate.clamped, 1);
-        let state = robot_state(7, 7_000, &reading(), &last, &gate, status::SIMULATED);
+        let state = robot_state(
+            7,
+            7_000,
+            &reading(),
+            &last,
+            &gate,
+            &unlimited(),
+            status::SIMULATED,
+        );
         assert_eq!((state.seq, state.stamp_ns), (7, 7_000));
         assert_eq!(state.tcp_pose.position, [0.1, 0.2, 0.3]);
         let [x, y, z, w] = state.tcp_pose.orientation;
@@ -251,14 +272,22 @@ mod tests {
         assert_eq!(state.applied_command_seq, 4);
         assert_eq!(state.commands_clamped, 1);
         // No decision yet: no command applied.
-        let first = robot_state(0, 0, &reading(), &idle(), &gate, 0);
+        let first = robot_state(0, 0, &reading(), &idle(), &gate, &unlimited(), 0);
         assert_eq!(first.applied_command_seq, u64::MAX);
         assert_eq!(first.status, status::HOLDING);
     }
 
     #[test]
     fn the_last_state_is_held_and_says_so_keeping_what_the_plant_is() {
-        let mut state = robot_state(9, 9, &reading(), &idle(), &gate(), status::SIMULATED);
+        let mut state = robot_state(
+            9,
+            9,
+            &reading(),
+            &idle(),
+            &gate(),
+            &unlimited(),
+            status::SIMULATED,
+        );
         state.status |= status::COMMAND_STALE;
         state.sent_ns = 12;
         let last = last_held(state);
@@ -268,8 +297,19 @@ mod tests {
         );
         assert_eq!(last.sent_ns, 0);
         assert_eq!((last.seq, last.tcp_pose), (state.seq, state.tcp_pose));
-        let real = last_held(robot_state(9, 9, &reading(), &idle(), &gate(), 0));
+        let real = last_held(robot_state(
+            9,
+            9,
+            &reading(),
+            &idle(),
+            &gate(),
+            &unlimited(),
+            0,
+        ));
         assert_eq!(real.status, status::HOLDING | status::SHUTTING_DOWN);
+        // A protective stop is latched: the last state still says so.
+        state.status |= status::PROTECTIVE_STOP;
+        assert_ne!(last_held(state).status & status::PROTECTIVE_STOP, 0);
     }
 
     #[test]
