@@ -394,6 +394,16 @@ mod tests {
     }
 
     #[test]
+    fn the_example_robot_file_reads_and_its_defaults_are_the_defaults() {
+        let text = include_str!("../../robots/lwr4-lab.example.toml");
+        let robot = parse(text).unwrap();
+        let krc = robot.krc.clone().expect("the example names a KRC");
+        assert_eq!((krc.port, krc.bind), (DEFAULT_KRC_PORT, None));
+        // Everything else it writes out is the default, so that it documents them.
+        assert_eq!(RobotFile { krc: None, ..robot }, RobotFile::default());
+    }
+
+    #[test]
     fn a_mistyped_field_names_its_line() {
         let e = parse("[protective]\nmax_force = [40.0, 40.0, 60.0]\nmax_torq = [1.0, 1.0, 1.0]\n")
             .unwrap_err();

@@ -460,6 +460,39 @@ mod tests {
     }
 
     #[test]
+    fn the_robot_file_reaches_the_driver_the_emulator_and_the_plant() {
+        let mut spec = spec(ClockMode::Realtime);
+        spec.robot.control.mode = robot::ControlMode::Joint;
+        spec.robot.control.tau_z_source = robot::TauZSource::Tcp;
+        spec.robot.control.cart_stiffness[0] = 1500.0;
+        spec.robot.tool.offset = [0.0, 0.01, 0.15];
+        spec.robot.base.yaw_deg = 30.0;
+        spec.robot.krc = Some(robot::KrcLink {
+            address: "198.18.0.2".parse().unwrap(),
+            port: 49938,
+            bind: Some("198.18.0.1".parse().unwrap()),
+        });
+        let driver = fri_driver(&spec, Some("198.18.0.2".parse().unwrap()), 49938).unwrap();
+        assert_eq!(
+            (driver.mode, driver.tau_z_source),
+            (Mode::Joint, TauZSource::Tcp)
+        );
+        assert_eq!(driver.cart_stiffness.0[0], 1500.0);
+        assert_eq!(driver.bind, Some("198.18.0.1".parse().unwrap()));
+        assert_eq!(driver.robot.as_ref(), Some(&spec.robot_file));
+        // The emulated arm stands and holds its tool as the driver believes.
+        let krc = krc_sim(&spec, 49938).unwrap();
+        for mounting in [&driver.mounting, &krc.mounting] {
+            assert_eq!(mounting.tool_offset.0, [0.0, 0.01, 0.15]);
+            assert_eq!(mounting.base_yaw_deg, 30.0);
+        }
+        let plant = plant(&spec, Placement::default(), None).unwrap();
+        assert_eq!(plant.robot.as_ref(), Some(&spec.robot_file));
+        // And each survives its command line.
+        assert!(matches!(through_cli(&driver), Command::FriDriver(a) if a.mode == Mode::Joint));
+    }
+
+    #[test]
     fn lockstep_puts_both_services_on_one_cpu_without_priority() {
         let p = lockstep_placements(Some(3));
         assert_eq!(p.plant, p.controller);
