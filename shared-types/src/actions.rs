@@ -478,54 +478,65 @@ impl Reader<'_> {
     }
 }
 
-// The mapping, kind by kind: `to_wire` and `from_wire` side by side, so that a field written
-// to one wire slot is visibly read back from the same one.
+/// The mapping of a kind whose parameters are all numbers, written once as `field => slot`
+/// pairs: `to_wire` writes each field to its slot and `from_wire` reads it back from the same
+/// one (finite, or the slot's name in the error), so the two directions cannot disagree.
+macro_rules! numeric_wire_mapping {
+    ($params:ident { $($field:ident => $slot:ident),+ $(,)? }) => {
+        impl $params {
+            fn to_wire(self) -> ActionParams {
+                ActionParams {
+                    $($slot: self.$field,)+
+                    ..Default::default()
+                }
+            }
 
-impl ReachParams {
-    fn to_wire(self) -> ActionParams {
-        ActionParams {
-            speed: self.speed,
-            end_force: self.contact_force,
-            calibration_time: self.calibrate,
-            timeout: self.timeout,
-            ..Default::default()
+            fn from_wire(r: &Reader) -> Result<Self, InvalidAction> {
+                Ok(Self {
+                    $($field: r.get(stringify!($slot), |p| p.$slot)?,)+
+                })
+            }
         }
-    }
-
-    fn from_wire(r: &Reader) -> Result<Self, InvalidAction> {
-        Ok(Self {
-            speed: r.get("speed", |p| p.speed)?,
-            contact_force: r.get("end_force", |p| p.end_force)?,
-            calibrate: r.get("calibration_time", |p| p.calibration_time)?,
-            timeout: r.get("timeout", |p| p.timeout)?,
-        })
-    }
+    };
 }
 
-impl TranslateParams {
-    fn to_wire(self) -> ActionParams {
-        ActionParams {
-            speed: self.speed,
-            end_force: self.contact_force,
-            support_force: self.support_force,
-            support_damping: self.support_damping,
-            calibration_time: self.calibrate,
-            timeout: self.timeout,
-            ..Default::default()
-        }
-    }
+numeric_wire_mapping!(ReachParams {
+    speed => speed,
+    contact_force => end_force,
+    calibrate => calibration_time,
+    timeout => timeout,
+});
 
-    fn from_wire(r: &Reader) -> Result<Self, InvalidAction> {
-        Ok(Self {
-            speed: r.get("speed", |p| p.speed)?,
-            contact_force: r.get("end_force", |p| p.end_force)?,
-            support_force: r.get("support_force", |p| p.support_force)?,
-            support_damping: r.get("support_damping", |p| p.support_damping)?,
-            calibrate: r.get("calibration_time", |p| p.calibration_time)?,
-            timeout: r.get("timeout", |p| p.timeout)?,
-        })
-    }
-}
+numeric_wire_mapping!(TranslateParams {
+    speed => speed,
+    contact_force => end_force,
+    support_force => support_force,
+    support_damping => support_damping,
+    calibrate => calibration_time,
+    timeout => timeout,
+});
+
+numeric_wire_mapping!(DisconnectParams {
+    speed => speed,
+    height => distance,
+    release_force => end_force,
+    timeout => timeout,
+});
+
+numeric_wire_mapping!(RaiseParams {
+    speed => speed,
+    height => distance,
+    timeout => timeout,
+});
+
+numeric_wire_mapping!(ReorientParams {
+    rate => speed,
+    angle => distance,
+    timeout => timeout,
+});
+
+// The push carries flags and modes besides its numbers: its mapping is written out, `to_wire`
+// and `from_wire` side by side.
 
 /// Every flag a push knows.
 const PUSH_FLAGS: u32 =
@@ -609,65 +620,6 @@ impl PushParams {
             yaw_amplitude: r.get("yaw_amplitude", |p| p.yaw_amplitude)?,
             yaw_frequency: r.get("yaw_frequency", |p| p.yaw_frequency)?,
             yaw_gain: r.get("yaw_gain", |p| p.yaw_gain)?,
-            timeout: r.get("timeout", |p| p.timeout)?,
-        })
-    }
-}
-
-impl DisconnectParams {
-    fn to_wire(self) -> ActionParams {
-        ActionParams {
-            speed: self.speed,
-            distance: self.height,
-            end_force: self.release_force,
-            timeout: self.timeout,
-            ..Default::default()
-        }
-    }
-
-    fn from_wire(r: &Reader) -> Result<Self, InvalidAction> {
-        Ok(Self {
-            speed: r.get("speed", |p| p.speed)?,
-            height: r.get("distance", |p| p.distance)?,
-            release_force: r.get("end_force", |p| p.end_force)?,
-            timeout: r.get("timeout", |p| p.timeout)?,
-        })
-    }
-}
-
-impl RaiseParams {
-    fn to_wire(self) -> ActionParams {
-        ActionParams {
-            speed: self.speed,
-            distance: self.height,
-            timeout: self.timeout,
-            ..Default::default()
-        }
-    }
-
-    fn from_wire(r: &Reader) -> Result<Self, InvalidAction> {
-        Ok(Self {
-            speed: r.get("speed", |p| p.speed)?,
-            height: r.get("distance", |p| p.distance)?,
-            timeout: r.get("timeout", |p| p.timeout)?,
-        })
-    }
-}
-
-impl ReorientParams {
-    fn to_wire(self) -> ActionParams {
-        ActionParams {
-            speed: self.rate,
-            distance: self.angle,
-            timeout: self.timeout,
-            ..Default::default()
-        }
-    }
-
-    fn from_wire(r: &Reader) -> Result<Self, InvalidAction> {
-        Ok(Self {
-            rate: r.get("speed", |p| p.speed)?,
-            angle: r.get("distance", |p| p.distance)?,
             timeout: r.get("timeout", |p| p.timeout)?,
         })
     }

@@ -27,6 +27,16 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     path
 }
 
+/// `supervisor run [task] --plant PLANT --robot ROBOT --record MCAP`.
+fn run_recorded(dir: &Path, task: Option<&Path>, plant: &str, robot: &Path, mcap: &Path) -> CliRun {
+    let (robot, mcap) = (robot.to_str().unwrap(), mcap.to_str().unwrap());
+    run_cli(
+        dir,
+        task,
+        &["--plant", plant, "--robot", robot, "--record", mcap],
+    )
+}
+
 fn states_of(mcap: &Path) -> Vec<RobotState> {
     recorder::read_run(mcap)
         .unwrap_or_else(|e| panic!("{e:#}"))
@@ -42,18 +52,7 @@ fn pressing_too_hard(plant: &str) {
     let dir = scratch(&format!("protective-force-{plant}"));
     let robot = write(&dir, "lab.toml", PUSH_FORCE_LIMIT);
     let mcap = dir.join("run.mcap");
-    let run = run_cli(
-        &dir,
-        None,
-        &[
-            "--plant",
-            plant,
-            "--robot",
-            robot.to_str().unwrap(),
-            "--record",
-            mcap.to_str().unwrap(),
-        ],
-    );
+    let run = run_recorded(&dir, None, plant, &robot, &mcap);
     let out = run.stdout();
     assert_eq!(run.code(), Some(1), "{out}\n{}", run.stderr());
     // "FAULT: protective stop: |F_y| 8.4 N > 8 N", in the push.
@@ -149,18 +148,7 @@ fn leaving_the_workspace(plant: &str) -> CliRun {
         &default_task_with(&[("timeout = 60.0", "timeout = 15.0")]),
     );
     let mcap = dir.join("run.mcap");
-    let run = run_cli(
-        &dir,
-        Some(&task),
-        &[
-            "--plant",
-            plant,
-            "--robot",
-            robot.to_str().unwrap(),
-            "--record",
-            mcap.to_str().unwrap(),
-        ],
-    );
+    let run = run_recorded(&dir, Some(&task), plant, &robot, &mcap);
     let out = run.stdout();
     // The push cannot reach its goal past the face: the task fails, and says how often the
     // plant held the tool at the boundary.
