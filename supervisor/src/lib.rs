@@ -39,6 +39,7 @@ pub const EXIT_STARTUP: u8 = 3;
 #[derive(Debug, Parser)]
 #[command(
     name = "supervisor",
+    version,
     about = "Force-guided pushing with a KUKA LWR 4+: runs push tasks on the simulated plant"
 )]
 pub struct Cli {
@@ -93,13 +94,14 @@ pub enum Command {
         /// Lockstep: run both services on this CPU (default: picked per instance).
         #[arg(long)]
         cpu: Option<usize>,
-        /// Record every topic to an MCAP file (default: run-<instance>.mcap here).
-        #[arg(long, num_args = 0..=1, default_missing_value = "")]
-        record: Option<PathBuf>,
+        /// Record every topic to an MCAP file (alone: run-<instance>.mcap here). Only a new
+        /// file or an earlier recording of this stack is written; anything else is refused.
+        #[arg(long, num_args = 0..=1)]
+        record: Option<Option<PathBuf>>,
         /// Print only the summary.
-        #[arg(long, conflicts_with = "json")]
+        #[arg(long)]
         quiet: bool,
-        /// Print only the summary, as JSON.
+        /// Print only the summary, as JSON (implies --quiet).
         #[arg(long)]
         json: bool,
         /// Bound of each start-up step, s: the recorder coming up, the plant's first state
@@ -118,14 +120,20 @@ pub enum Command {
         /// The task of the run, to mark the goal in the top view.
         #[arg(long)]
         task: Option<PathBuf>,
+        /// Replace figures that exist already (they are named after the recording).
+        #[arg(long)]
+        force: bool,
     },
-    /// Export a recorded run as CSV files, one per topic.
+    /// Export a recorded run as CSV files, one per topic (`<recording>-<topic>.csv`).
     Csv {
         /// The MCAP recording.
         run: PathBuf,
         /// Where to write the files (default: next to the recording).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace files that exist already.
+        #[arg(long)]
+        force: bool,
     },
     /// Run every experiment scenario of the paper (lockstep, in parallel) and write the table
     /// of the paper's outcomes next to ours, as Markdown and JSON.
@@ -142,6 +150,10 @@ pub enum Command {
         /// Run only the experiments whose id starts with this (repeatable), e.g. `3.3`.
         #[arg(long)]
         only: Vec<String>,
+        /// Print the report as JSON (one document) instead of the Markdown table; the files
+        /// are written all the same.
+        #[arg(long)]
+        json: bool,
     },
     /// Print the default task file.
     DefaultTask,
@@ -189,17 +201,39 @@ fn beside(file: &std::path::Path) -> PathBuf {
     }
 }
 
+/// Refuses to replace any of `outputs` that exists, unless `force`.
+fn may_write(outputs: &[PathBuf], force: bool) -> anyhow::Result<()> {
+    match outputs.iter().find(|path| path.exists()) {
+        Some(path) if !force => anyhow::bail!(
+            "refusing to replace {} (give --force to replace the outputs of this recording)",
+            path.display()
+        ),
+        _ => Ok(()),
+    }
+}
+
 fn plot(
     run: &std::path::Path,
     out: Option<PathBuf>,
     task: Option<PathBuf>,
+    force: bool,
 ) -> anyhow::Result<Vec<PathBuf>> {
+    let out = out.unwrap_or_else(|| beside(run));
+    let stem = recorder::recording_stem(run);
+    may_write(&plots::figure_paths(&out, &stem), force)?;
     let recording = recorder::read_run(run)?;
     let options = match task {
         Some(path) => plots::PlotOptions::for_task(&load_task_file(&path)?),
         None => plots::PlotOptions::default(),
     };
-    plots::plot_run_with(&recording, &out.unwrap_or_else(|| beside(run)), &options)
+    plots::plot_run_with(&recording, &out, &stem, &options)
+}
+
+fn csv(run: &std::path::Path, out: Option<PathBuf>, force: bool) -> anyhow::Result<Vec<PathBuf>> {
+    let out = out.unwrap_or_else(|| beside(run));
+    let stem = recorder::recording_stem(run);
+    may_write(&recorder::csv_paths(&out, &stem), force)?;
+    recorder::export_csv(&recorder::read_run(run)?, &out, &stem)
 }
 
 /// Print the files a command wrote, one per line, or its error.
@@ -228,11 +262,13 @@ pub fn main_with(cli: Cli) -> ExitCode {
             runtime::service::exit_code(fri_driver::driver::main_with(args))
         }
         Command::KrcSim(args) => runtime::service::exit_code(krc_emulator::sim::main_with(args)),
-        Command::Plot { run, out, task } => list_files(plot(&run, out, task)),
-        Command::Csv { run, out } => {
-            let dir = out.unwrap_or_else(|| beside(&run));
-            list_files(recorder::read_run(&run).and_then(|r| recorder::export_csv(&r, &dir)))
-        }
+        Command::Plot {
+            run,
+            out,
+            task,
+            force,
+        } => list_files(plot(&run, out, task, force)),
+        Command::Csv { run, out, force } => list_files(csv(&run, out, force)),
         Command::Bench(args) => bench::main_with(args),
         Command::Soak(args) => soak::main_with(args),
         Command::Reproduce {
@@ -240,6 +276,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
             out,
             jobs,
             only,
+            json,
         } => {
             runtime::logging::init("supervisor");
             let options = reproduce::ReproduceOptions {
@@ -251,12 +288,21 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 progress: true,
             };
             match reproduce::reproduce(&options).and_then(|report| {
-                print!("{}", report.markdown());
+                if json {
+                    println!("{}", serde_json::to_string(&report)?);
+                } else {
+                    print!("{}", report.markdown());
+                }
                 report.write(&out)
             }) {
                 Ok(files) => {
+                    // Stdout is one JSON document with --json: the files are named on stderr.
                     for file in files {
-                        println!("wrote {}", file.display());
+                        if json {
+                            eprintln!("wrote {}", file.display());
+                        } else {
+                            println!("wrote {}", file.display());
+                        }
                     }
                     ExitCode::SUCCESS
                 }
@@ -355,13 +401,18 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 eprintln!("error: --krc needs --plant fri");
                 return ExitCode::from(EXIT_BAD_INPUT);
             }
-            options.record = record.map(|path| {
-                if path.as_os_str().is_empty() {
-                    PathBuf::from("run.mcap")
-                } else {
-                    path
+            if let Some(path) = record {
+                // `--record` alone: a fresh name, never one that exists already.
+                let path = path.unwrap_or_else(|| {
+                    let instance = options.instance.get_or_insert_with(launch::fresh_instance);
+                    PathBuf::from(format!("run-{instance}.mcap"))
+                });
+                if let Err(e) = recorder::check_recording_path(&path) {
+                    eprintln!("error: --record: {e}");
+                    return ExitCode::from(EXIT_BAD_INPUT);
                 }
-            });
+                options.record = Some(path);
+            }
             match run::run(&task, &options) {
                 Ok(result) => {
                     if json {

@@ -390,6 +390,33 @@ fn reproduce_writes_the_table_as_markdown_and_json() {
 }
 
 #[test]
+fn reproduce_prints_its_report_as_one_json_document_when_asked() {
+    let dir = scratch("reproduce-json");
+    let output = std::process::Command::new(supervisor_exe())
+        .arg("reproduce")
+        .arg("--scenarios")
+        .arg(scenarios_dir())
+        .arg("--out")
+        .arg(&dir)
+        .args(["--only", "3.2a", "--json"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let printed: serde_json::Value = serde_json::from_str(&stdout).expect("stdout is JSON");
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("reproduce.json")).unwrap())
+            .unwrap();
+    assert_eq!(printed, written);
+    assert_eq!(printed["rows"][0]["outcome"]["kind"], "delivered");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn reproduce_refuses_a_folder_without_scenarios() {
     let dir = scratch("reproduce-empty");
     let output = std::process::Command::new(supervisor_exe())

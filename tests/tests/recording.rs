@@ -4,6 +4,7 @@
 mod common;
 
 use std::collections::BTreeMap;
+use std::path::Path;
 
 use common::{run_cli, scratch, supervisor_exe};
 
@@ -173,6 +174,99 @@ fn the_plot_command_draws_figures_that_are_not_blank() {
         String::from_utf8_lossy(&csv.stderr)
     );
     assert!(String::from_utf8_lossy(&csv.stdout).lines().count() >= 5);
+}
+
+#[test]
+fn a_recording_never_replaces_a_file_that_is_not_one() {
+    let dir = scratch("record-no-overwrite");
+    let task_text = shared_types::schema::DEFAULT_TASK_TOML;
+    let task = dir.join("task.toml");
+    std::fs::write(&task, task_text).unwrap();
+    // The task file taken for the recording's name: refused before anything starts.
+    let run = run_cli(&dir, None, &["--record", task.to_str().unwrap()]);
+    assert_eq!(run.code(), Some(2), "{}", run.stderr());
+    assert!(
+        run.stderr().contains("`supervisor run TASK --record`"),
+        "{}",
+        run.stderr()
+    );
+    assert_eq!(std::fs::read_to_string(&task).unwrap(), task_text);
+    // A file that is not a recording of this stack, even named .mcap.
+    let notes = dir.join("notes.mcap");
+    std::fs::write(&notes, "field notes").unwrap();
+    let run = run_cli(&dir, None, &["--record", notes.to_str().unwrap()]);
+    assert_eq!(run.code(), Some(2), "{}", run.stderr());
+    assert!(run.stderr().contains("not a recording of this stack"));
+    assert_eq!(std::fs::read_to_string(&notes).unwrap(), "field notes");
+    // A folder that does not exist: said at once.
+    let nowhere = dir.join("missing/run.mcap");
+    let run = run_cli(&dir, None, &["--record", nowhere.to_str().unwrap()]);
+    assert_eq!(run.code(), Some(2), "{}", run.stderr());
+    assert!(run.stderr().contains("does not exist"), "{}", run.stderr());
+    // An earlier recording of this stack is replaced, and `--record` alone picks a new name.
+    let mcap = dir.join("run.mcap");
+    for _ in 0..2 {
+        let run = run_cli(&dir, None, &["--record", mcap.to_str().unwrap()]);
+        assert_eq!(run.code(), Some(0), "{}", run.stderr());
+    }
+    let fresh = std::process::Command::new(supervisor_exe())
+        .current_dir(&dir)
+        .args(["run", "--quiet", "--record"])
+        .output()
+        .unwrap();
+    assert!(fresh.status.success());
+    let named: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|name| name.starts_with("run-") && name.ends_with(".mcap"))
+        .collect();
+    assert_eq!(named.len(), 1, "{named:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn figures_and_tables_are_named_after_their_recording_and_replaced_only_when_asked() {
+    let dir = scratch("outputs-named");
+    let recordings = ["first", "second"].map(|name| dir.join(format!("{name}.mcap")));
+    for mcap in &recordings {
+        let run = run_cli(&dir, None, &["--record", mcap.to_str().unwrap()]);
+        assert_eq!(run.code(), Some(0), "{}", run.stderr());
+    }
+    let tool = |command: &str, mcap: &Path, extra: &[&str]| {
+        std::process::Command::new(supervisor_exe())
+            .args([command, mcap.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    for mcap in &recordings {
+        assert!(tool("csv", mcap, &[]).status.success());
+    }
+    // Two recordings in one folder: two sets of tables.
+    for stem in ["first", "second"] {
+        assert!(
+            dir.join(format!("{stem}-robot_state.csv")).is_file(),
+            "{stem}"
+        );
+    }
+    let before = std::fs::read(dir.join("first-robot_state.csv")).unwrap();
+    let again = tool("csv", &recordings[0], &[]);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    assert!(tool("csv", &recordings[0], &["--force"]).status.success());
+    assert_eq!(
+        std::fs::read(dir.join("first-robot_state.csv")).unwrap(),
+        before
+    );
+    let plot = tool("plot", &recordings[1], &[]);
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    assert!(dir.join("second-velocity_wrench.png").is_file());
+    assert_eq!(tool("plot", &recordings[1], &[]).status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

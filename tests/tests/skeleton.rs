@@ -181,6 +181,30 @@ fn scripts_get_the_summary_alone_as_json_or_quietly() {
     let out = quiet.stdout();
     assert!(out.starts_with("summary: SUCCESS"), "{out}");
     assert!(!out.contains("phase"), "{out}");
+    // JSON is quiet already: asking for both is no conflict.
+    let both = run_cli(&dir, None, &["--quiet", "--json"]);
+    assert_eq!(both.code(), Some(0), "{}", both.stderr());
+    let out = both.stdout();
+    assert_eq!(out.lines().count(), 1, "{out}");
+    assert!(
+        serde_json::from_str::<serde_json::Value>(&out).is_ok(),
+        "{out}"
+    );
+    // A log written to a file (not a terminal) carries no colour codes.
+    assert!(!both.stderr().contains('\u{1b}'), "{}", both.stderr());
+}
+
+#[test]
+fn the_version_is_printed() {
+    let out = std::process::Command::new(supervisor_exe())
+        .arg("--version")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        format!("supervisor {}", env!("CARGO_PKG_VERSION"))
+    );
 }
 
 #[test]

@@ -13,10 +13,11 @@ fn main() -> Result<()> {
     };
     let out_dir = PathBuf::from(out_dir);
     let run = recorder::read_run(recording)?;
-    for file in plots::plot_run(&run, &out_dir)? {
+    let stem = recorder::recording_stem(std::path::Path::new(recording));
+    for file in plots::plot_run(&run, &out_dir, &stem)? {
         println!("{}", file.display());
     }
-    for file in recorder::export_csv(&run, &out_dir.join("csv"))? {
+    for file in recorder::export_csv(&run, &out_dir.join("csv"), &stem)? {
         println!("{}", file.display());
     }
     Ok(())

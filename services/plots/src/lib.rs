@@ -21,10 +21,20 @@ use shared_types::schema::ResolvedTask;
 pub use canvas::FIGURE_SIZE;
 pub use phases::{phases_of, Phase, PhaseEnd};
 
-/// File name of figure (a) in the output directory.
+/// How the file of figure (a) ends: `<recording>-velocity_wrench.png`.
 pub const TIMELINE_FILE: &str = "velocity_wrench.png";
-/// File name of figure (b) in the output directory.
+/// How the file of figure (b) ends: `<recording>-top_view.png`.
 pub const TOP_VIEW_FILE: &str = "top_view.png";
+
+/// The figures of the recording named `stem` in `out_dir`: [`TIMELINE_FILE`], then
+/// [`TOP_VIEW_FILE`], each after the recording's name, so that the figures of two recordings
+/// in one folder stay apart.
+pub fn figure_paths(out_dir: &Path, stem: &str) -> Vec<PathBuf> {
+    [TIMELINE_FILE, TOP_VIEW_FILE]
+        .iter()
+        .map(|file| out_dir.join(format!("{stem}-{file}")))
+        .collect()
+}
 
 /// Where an object should end up, drawn on the top view.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,14 +73,19 @@ impl PlotOptions {
     }
 }
 
-/// Draw the figures of `run` into `out_dir` (created if missing), without a goal. Returns the
-/// files written: [`TIMELINE_FILE`], then [`TOP_VIEW_FILE`].
-pub fn plot_run(run: &Run, out_dir: &Path) -> Result<Vec<PathBuf>> {
-    plot_run_with(run, out_dir, &PlotOptions::default())
+/// Draw the figures of `run`, the recording named `stem`, into `out_dir` (created if missing),
+/// without a goal. Returns the files written, [`figure_paths`].
+pub fn plot_run(run: &Run, out_dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
+    plot_run_with(run, out_dir, stem, &PlotOptions::default())
 }
 
 /// [`plot_run`] with a goal and object names.
-pub fn plot_run_with(run: &Run, out_dir: &Path, options: &PlotOptions) -> Result<Vec<PathBuf>> {
+pub fn plot_run_with(
+    run: &Run,
+    out_dir: &Path,
+    stem: &str,
+    options: &PlotOptions,
+) -> Result<Vec<PathBuf>> {
     if run.states.is_empty() {
         bail!("the run holds no robot state: there is nothing to plot");
     }
@@ -78,10 +93,10 @@ pub fn plot_run_with(run: &Run, out_dir: &Path, options: &PlotOptions) -> Result
     std::fs::create_dir_all(out_dir)
         .with_context(|| format!("cannot create {}", out_dir.display()))?;
     let phases = phases_of(run);
-    let timeline = out_dir.join(TIMELINE_FILE);
+    let [timeline, top_view]: [PathBuf; 2] =
+        figure_paths(out_dir, stem).try_into().expect("two figures");
     timeline::draw(run, &phases, &timeline)
         .with_context(|| format!("cannot draw {}", timeline.display()))?;
-    let top_view = out_dir.join(TOP_VIEW_FILE);
     top_view::draw(run, options.goal.as_ref(), &options.object_names, &top_view)
         .with_context(|| format!("cannot draw {}", top_view.display()))?;
     Ok(vec![timeline, top_view])

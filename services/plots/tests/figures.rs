@@ -3,7 +3,7 @@
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
-use plots::{GoalMark, PlotOptions, FIGURE_SIZE, TIMELINE_FILE, TOP_VIEW_FILE};
+use plots::{figure_paths, GoalMark, PlotOptions, FIGURE_SIZE, TIMELINE_FILE, TOP_VIEW_FILE};
 use recorder::Run;
 use shared_types::{
     ActionCommand, ActionKind, ActionOutcome, ActionStatus, EndReason, Frame, ObjectPoses, Pose,
@@ -197,10 +197,14 @@ fn both_figures_are_drawn_with_phases_paths_and_goal() {
         }),
         object_names: vec!["block".to_string()],
     };
-    let files = plots::plot_run_with(&run, &dir, &options).unwrap();
+    let files = plots::plot_run_with(&run, &dir, "run", &options).unwrap();
+    assert_eq!(files, figure_paths(&dir, "run"));
     assert_eq!(
         files,
-        vec![dir.join(TIMELINE_FILE), dir.join(TOP_VIEW_FILE)]
+        vec![
+            dir.join(format!("run-{TIMELINE_FILE}")),
+            dir.join(format!("run-{TOP_VIEW_FILE}"))
+        ]
     );
 
     let timeline = check_figure(&files[0]);
@@ -218,11 +222,8 @@ fn both_figures_are_drawn_with_phases_paths_and_goal() {
 #[test]
 fn a_run_without_ground_truth_or_goal_still_plots() {
     let dir = scratch("bare");
-    let files = plots::plot_run(&synthetic_run(false), &dir).unwrap();
-    assert_eq!(
-        files,
-        vec![dir.join(TIMELINE_FILE), dir.join(TOP_VIEW_FILE)]
-    );
+    let files = plots::plot_run(&synthetic_run(false), &dir, "bare").unwrap();
+    assert_eq!(files, figure_paths(&dir, "bare"));
     for file in &files {
         check_figure(file);
     }
@@ -232,7 +233,7 @@ fn a_run_without_ground_truth_or_goal_still_plots() {
 #[test]
 fn an_empty_run_is_refused() {
     let dir = scratch("empty");
-    let err = plots::plot_run(&Run::default(), &dir).unwrap_err();
+    let err = plots::plot_run(&Run::default(), &dir, "empty").unwrap_err();
     assert!(err.to_string().contains("no robot state"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -94,18 +94,27 @@ fn write_table<T: Described>(path: &Path, rows: &[T], stamp: Stamp<'_, T>) -> Re
     out.flush().with_context(context)
 }
 
-/// Where the CSV export of `channel` goes in `dir`.
-pub fn csv_path(dir: &Path, channel: Channel) -> PathBuf {
-    dir.join(format!("{}.csv", channel.leaf()))
+/// Where the CSV export of `channel` of the recording named `stem` goes in `dir`:
+/// `<stem>-<topic>.csv`, so that the tables of two recordings in one folder stay apart.
+pub fn csv_path(dir: &Path, stem: &str, channel: Channel) -> PathBuf {
+    dir.join(format!("{stem}-{}.csv", channel.leaf()))
 }
 
-/// Write one CSV file per topic into `dir` (created if missing), each with a header row, also
-/// for topics with no messages. Returns the files, in [`Channel::ALL`] order.
-pub fn export_csv(run: &Run, dir: &Path) -> Result<Vec<PathBuf>> {
+/// Every file [`export_csv`] writes, in [`Channel::ALL`] order.
+pub fn csv_paths(dir: &Path, stem: &str) -> Vec<PathBuf> {
+    Channel::ALL
+        .into_iter()
+        .map(|channel| csv_path(dir, stem, channel))
+        .collect()
+}
+
+/// Write one CSV file per topic of the recording named `stem` into `dir` (created if missing),
+/// each with a header row, also for topics with no messages. Returns the files, [`csv_paths`].
+pub fn export_csv(run: &Run, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let mut written = Vec::new();
     for channel in Channel::ALL {
-        let file = csv_path(dir, channel);
+        let file = csv_path(dir, stem, channel);
         // A command or a report is at the time of the state it refers to.
         match channel {
             Channel::RobotState => {

@@ -16,6 +16,7 @@ mod read;
 mod record;
 mod schema;
 mod sink;
+mod target;
 mod writer;
 
 use std::path::PathBuf;
@@ -25,11 +26,12 @@ use anyhow::{bail, Result};
 use runtime::ipc::Liveness;
 
 pub use channel::Channel;
-pub use csv::{csv_path, export_csv};
+pub use csv::{csv_path, csv_paths, export_csv};
 pub use read::{read_run, Run};
 pub use record::{record, READY_ROLE, ROLE};
 pub use schema::{schema, MESSAGE_ENCODING, SCHEMA_ENCODING};
 pub use sink::RecordingStats;
+pub use target::{check_recording_path, recording_stem, LIBRARY};
 
 /// Command line of the recorder process.
 #[derive(Debug, Clone, clap::Parser)]

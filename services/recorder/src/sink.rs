@@ -106,7 +106,7 @@ impl McapSink {
             .with_context(|| format!("cannot create the recording {}", path.display()))?;
         let options = WriteOptions::new()
             .compression(Some(Compression::Zstd))
-            .library(format!("pushstack-recorder {}", env!("CARGO_PKG_VERSION")))
+            .library(format!("{} {}", crate::LIBRARY, env!("CARGO_PKG_VERSION")))
             // Compress on the writing thread: extra zstd workers would compete with the
             // stack's processes for the cores.
             .compression_threads(0);

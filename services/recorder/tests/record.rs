@@ -331,10 +331,11 @@ fn a_recording_holds_every_message_sent_with_its_schema() {
 
     // One CSV per topic, a header and one row per message.
     let csv_dir = dir.join("csv");
-    let files = recorder::export_csv(&run, &csv_dir).unwrap();
+    let files = recorder::export_csv(&run, &csv_dir, "run").unwrap();
+    assert_eq!(files, recorder::csv_paths(&csv_dir, "run"));
     assert_eq!(files.len(), Channel::ALL.len());
     let rows = |channel: Channel| -> Vec<String> {
-        std::fs::read_to_string(recorder::csv_path(&csv_dir, channel))
+        std::fs::read_to_string(recorder::csv_path(&csv_dir, "run", channel))
             .unwrap()
             .lines()
             .map(str::to_string)
