@@ -113,6 +113,11 @@ impl Link {
         self.foreign
     }
 
+    /// The other hosts whose datagrams were dropped, in address order.
+    pub fn foreign_hosts(&self) -> Vec<IpAddr> {
+        self.named_foreign.iter().copied().collect()
+    }
+
     /// Datagrams refused so far.
     pub fn malformed(&self) -> u64 {
         self.malformed
@@ -129,13 +134,16 @@ impl Link {
     }
 
     /// The newest valid measurement, or `None` if none came within a short slice of time (or
-    /// a signal interrupted the wait). Invalid datagrams are counted and skipped.
+    /// a signal interrupted the wait). Invalid datagrams are counted and skipped; a steady
+    /// stream of them ends the wait after the slice too, so that the caller's timeouts still
+    /// run.
     pub fn receive(&mut self) -> Result<Option<Received>> {
         let since = Instant::now();
         let mut newest = loop {
             match self.next_datagram()? {
                 Some(Some(received)) => break received,
-                Some(None) => continue,
+                Some(None) if since.elapsed() < RECEIVE_SLICE => continue,
+                Some(None) => return Ok(None),
                 None if self.wait == Wait::Spin && since.elapsed() < RECEIVE_SLICE => {
                     std::hint::spin_loop();
                 }
