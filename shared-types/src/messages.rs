@@ -19,12 +19,12 @@ use iceoryx2::prelude::ZeroCopySend;
 use crate::describe::{self, Code, Described, QUATERNION, VECTOR3};
 
 /// Bumped whenever any message layout changes; part of every type name.
-pub const LAYOUT_VERSION: u32 = 3;
+pub const LAYOUT_VERSION: u32 = 4;
 
 /// Position and orientation of a frame.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Pose.v3")]
+#[type_name("pushstack.Pose.v4")]
 pub struct Pose {
     /// Origin in the parent frame, m.
     #[describe(about = "Origin in the world frame", unit = "m", axes = VECTOR3)]
@@ -46,7 +46,7 @@ impl Default for Pose {
 /// Linear and angular velocity.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Twist.v3")]
+#[type_name("pushstack.Twist.v4")]
 pub struct Twist {
     /// m/s.
     #[describe(about = "Linear velocity", unit = "m/s", axes = VECTOR3, short = "v")]
@@ -59,7 +59,7 @@ pub struct Twist {
 /// Force then torque: the wrench the environment applies to the end-effector.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Wrench.v3")]
+#[type_name("pushstack.Wrench.v4")]
 pub struct Wrench {
     /// N.
     #[describe(about = "Force", unit = "N", axes = VECTOR3, short = "f")]
@@ -200,7 +200,7 @@ pub mod status {
 /// What the plant measured at the start of cycle `seq`. Published once per cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.RobotState.v3")]
+#[type_name("pushstack.RobotState.v4")]
 #[describe(about = "What the plant measured in one cycle")]
 pub struct RobotState {
     /// Cycle number, starting at 0, +1 per cycle.
@@ -266,7 +266,7 @@ pub mod command_flags {
 /// The controller's answer to one [`RobotState`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.TwistCommand.v3")]
+#[type_name("pushstack.TwistCommand.v4")]
 #[describe(about = "The controller's answer to one state")]
 pub struct TwistCommand {
     /// Command number, +1 per command.
@@ -391,7 +391,7 @@ pub mod action_flags {
 /// the one mapping to and from this record.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionParams.v3")]
+#[type_name("pushstack.ActionParams.v4")]
 pub struct ActionParams {
     /// Nominal speed of the action's main motion, m/s (reorient: turn rate, rad/s).
     #[describe(about = "Nominal speed of the main motion, m/s (reorient: rad/s)")]
@@ -463,7 +463,7 @@ pub struct ActionParams {
 /// The supervisor's order to start one action.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionCommand.v3")]
+#[type_name("pushstack.ActionCommand.v4")]
 #[describe(about = "The order to start one action")]
 pub struct ActionCommand {
     /// Action number, +1 per action, starting at 1.
@@ -605,7 +605,7 @@ impl TryFrom<u32> for EndReason {
 /// The controller's report on an action: sent when it starts and when it ends.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionStatus.v3")]
+#[type_name("pushstack.ActionStatus.v4")]
 #[describe(about = "The start or end of an action")]
 pub struct ActionStatus {
     /// `seq` of the action reported on.
@@ -653,7 +653,7 @@ pub const MAX_OBJECTS: usize = 16;
 /// Ground-truth object poses, published by a simulated plant only.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ObjectPoses.v3")]
+#[type_name("pushstack.ObjectPoses.v4")]
 #[describe(about = "Ground-truth object poses")]
 pub struct ObjectPoses {
     /// The `seq` of the robot state of the same cycle.
@@ -681,7 +681,7 @@ pub struct ObjectPoses {
 /// the driver once per cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.LinkDiagnostics.v3")]
+#[type_name("pushstack.LinkDiagnostics.v4")]
 #[describe(about = "Health of the robot link")]
 pub struct LinkDiagnostics {
     /// The `seq` of the robot state of the same cycle.
@@ -717,6 +717,13 @@ pub struct LinkDiagnostics {
     /// Cycles in which the driver held still for want of a fresh twist command.
     #[describe(about = "Cycles held for want of a fresh command")]
     pub commands_missed: u64,
+    /// The TCP the driver commands in this cycle, in the world frame: the frame it integrates
+    /// the admitted twists into while the robot controller executes its commands (the desired
+    /// TCP in joint mode), the mirrored measured one otherwise.
+    #[describe(
+        about = "TCP commanded this cycle, world frame (the mirrored one while not commanding)"
+    )]
+    pub commanded_tcp: Pose,
     /// Why the robot controller last left command mode, as a driver-specific code (0: never).
     #[describe(about = "Why command mode was last left (0: never)")]
     pub last_fallback: u32,
@@ -798,7 +805,7 @@ mod tests {
         assert_eq!(size_of::<ActionCommand>(), 16 + 152);
         assert_eq!(size_of::<ActionStatus>(), 24 + 24 + 32);
         assert_eq!(size_of::<ObjectPoses>(), 24 + 56 * MAX_OBJECTS);
-        assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 32 + 8);
+        assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 32 + 56 + 8);
         for align in [
             align_of::<RobotState>(),
             align_of::<TwistCommand>(),

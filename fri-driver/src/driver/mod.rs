@@ -286,6 +286,7 @@ impl<'a> Loop<'a> {
             seq,
             &mut self.gate,
         );
+        let commanded_tcp = self.commanded_tcp(&cmd);
         self.link.answer(msr, received.from, cmd)?;
         self.states.send(state)?;
         let counts = LinkCounts {
@@ -294,8 +295,13 @@ impl<'a> Loop<'a> {
             commands_missed: self.gate.missed,
             last_fallback: self.last_fallback,
         };
-        self.diagnostics
-            .send(link_diagnostics(seq, stamp_ns, msr, &counts))?;
+        self.diagnostics.send(link_diagnostics(
+            seq,
+            stamp_ns,
+            msr,
+            &counts,
+            &commanded_tcp,
+        ))?;
         if self.handshake.commanding() {
             self.summary.commanded_cycles += 1;
         }
@@ -303,6 +309,16 @@ impl<'a> Loop<'a> {
         self.last_state = Some(state);
         self.summary.cycles += 1;
         Ok(())
+    }
+
+    /// The TCP `cmd` asks for, in the world frame: the commander's integrated (or, in joint
+    /// mode, desired) TCP while commanding, the TCP of the mirrored frame otherwise.
+    fn commanded_tcp(&self, cmd: &crate::codec::Cmd) -> nalgebra::Isometry3<f64> {
+        let mounting = &self.options.mounting;
+        match self.commander.tcp_command() {
+            Some(tcp_in_base) => mounting.base_in_world * tcp_in_base,
+            None => mounting.tcp_in_world(&cmd.cart_frame()),
+        }
     }
 
     fn log(&mut self, event: Event, msr: &crate::codec::Msr) {

@@ -92,12 +92,14 @@ pub struct LinkCounts {
     pub last_fallback: u32,
 }
 
-/// The link diagnostics of one cycle.
+/// The link diagnostics of one cycle; `commanded_tcp` is the TCP the cycle's command asks
+/// for, in the world frame.
 pub fn link_diagnostics(
     seq: u64,
     stamp_ns: u64,
     msr: &Msr,
     counts: &LinkCounts,
+    commanded_tcp: &Isometry3<f64>,
 ) -> LinkDiagnostics {
     let stat = &msr.intf.stat;
     LinkDiagnostics {
@@ -112,6 +114,7 @@ pub fn link_diagnostics(
         malformed: counts.malformed,
         foreign: counts.foreign,
         commands_missed: counts.commands_missed,
+        commanded_tcp: runtime::plant::pose(commanded_tcp),
         last_fallback: counts.last_fallback,
         reserved: 0,
     }

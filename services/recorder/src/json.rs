@@ -534,6 +534,10 @@ mod tests {
             malformed: 1,
             foreign: 5,
             commands_missed: 2,
+            commanded_tcp: Pose {
+                position: [0.1, -0.2, 0.3],
+                orientation: [0.0, 0.0, 0.0, 1.0],
+            },
             last_fallback: 7,
             reserved: 0,
         };
