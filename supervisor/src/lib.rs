@@ -5,12 +5,16 @@
 //! command line from the argument struct it parses), [`launch`] (child processes),
 //! [`stack`] (one stack under supervision: task file, ports, services, sequence),
 //! [`health`] (faults), [`summary`] (the judgement of a run), [`terminal`] (progress), and the
-//! commands built from them: [`run`], [`bench`], [`reproduce`].
+//! commands built from them: [`run`], [`bench`], [`reproduce`]; and the bring-up tools for a
+//! real robot: [`krc_check`] (the FRI link in monitor mode) and [`dry_run`] (command mode
+//! holding a zero twist).
 
 pub mod bench;
 pub mod children;
 pub mod claim;
+pub mod dry_run;
 pub mod health;
+pub mod krc_check;
 pub mod launch;
 pub mod reproduce;
 pub mod run;
@@ -90,7 +94,19 @@ pub enum Command {
         /// after its launch, the controller's first command after that state.
         #[arg(long, default_value_t = health::DEFAULT_START_STEP.as_secs_f64(), value_parser = parse_start_timeout)]
         start_timeout: f64,
+        /// With `--plant fri`: enter command mode through the normal handshake, command a zero
+        /// twist, leave command mode, and report the drift of the commanded and the measured
+        /// frame and the link quality. None of the task's actions runs.
+        #[arg(long)]
+        dry_run: bool,
+        /// How long the dry run commands the zero twist, s.
+        #[arg(long, default_value_t = dry_run::DEFAULT_SECONDS, value_parser = parse_start_timeout, requires = "dry_run")]
+        dry_run_seconds: f64,
     },
+    /// Check the FRI link to a KUKA controller in monitor mode (never commanding): whether
+    /// measurements arrive, the link's quality and timing, the joints against their limits,
+    /// the drives, the KRL handshake state, and what to fix.
+    KrcCheck(krc_check::KrcCheckArgs),
     /// Draw the figures of a recorded run (PNG): commanded velocities and measured wrench by
     /// phase, and a top view of the paths.
     Plot {
@@ -202,6 +218,42 @@ fn list_files(result: anyhow::Result<Vec<PathBuf>>) -> ExitCode {
     }
 }
 
+/// `supervisor run --plant fri --dry-run`: the report on stdout (as JSON with `--json`, and
+/// into `--summary`), exit 0 when it went as it should, 1 when not, 3 when the stack could not
+/// be started.
+fn dry_run_with(
+    task: &shared_types::schema::ResolvedTask,
+    options: &run::RunOptions,
+    seconds: f64,
+    json: bool,
+    summary: Option<PathBuf>,
+) -> ExitCode {
+    let report = match dry_run::dry_run(task, options, seconds) {
+        Ok(report) => report,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            return ExitCode::from(EXIT_STARTUP);
+        }
+    };
+    if json {
+        println!("{}", serde_json::to_string(&report).unwrap_or_default());
+    } else {
+        println!("{report}");
+    }
+    if let Some(path) = summary {
+        let text = serde_json::to_string_pretty(&report).unwrap_or_default();
+        if let Err(e) = std::fs::write(&path, text) {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            return ExitCode::from(EXIT_STARTUP);
+        }
+    }
+    if report.success {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_TASK_FAILED)
+    }
+}
+
 /// Run the command line.
 pub fn main_with(cli: Cli) -> ExitCode {
     match cli.command {
@@ -218,6 +270,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
             list_files(recorder::read_run(&run).and_then(|r| recorder::export_csv(&r, &dir)))
         }
         Command::Bench(args) => bench::main_with(args),
+        Command::KrcCheck(args) => krc_check::main_with(args),
         Command::Soak(args) => soak::main_with(args),
         Command::Reproduce {
             scenarios,
@@ -267,6 +320,8 @@ pub fn main_with(cli: Cli) -> ExitCode {
             quiet,
             json,
             start_timeout,
+            dry_run,
+            dry_run_seconds,
         } => {
             runtime::logging::init("supervisor");
             runtime::signals::install();
@@ -319,6 +374,9 @@ pub fn main_with(cli: Cli) -> ExitCode {
             } else if krc.is_some() {
                 eprintln!("error: --krc needs --plant fri");
                 return ExitCode::from(EXIT_BAD_INPUT);
+            } else if dry_run {
+                eprintln!("error: --dry-run checks the FRI link: use it with --plant fri");
+                return ExitCode::from(EXIT_BAD_INPUT);
             }
             options.record = record.map(|path| {
                 if path.as_os_str().is_empty() {
@@ -327,6 +385,9 @@ pub fn main_with(cli: Cli) -> ExitCode {
                     path
                 }
             });
+            if dry_run {
+                return dry_run_with(&task, &options, dry_run_seconds, json, summary);
+            }
             match run::run(&task, &options) {
                 Ok(result) => {
                     if json {

@@ -77,12 +77,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     let instance = options.instance.clone().unwrap_or_else(fresh_instance);
     // Refused at once if another stack runs under this name; ours until the run's end.
     let claim = claim_instance(&instance)?;
-    // Whatever a killed stack left in shared memory goes before we start.
-    match runtime::ipc::clean_up_dead_nodes() {
-        Ok(0) => {}
-        Ok(n) => tracing::info!("removed the resources of {n} dead iceoryx2 nodes"),
-        Err(e) => tracing::warn!("could not clean up dead iceoryx2 nodes: {e:#}"),
-    }
+    remove_dead_nodes();
     let mut stack = Stack::open(task, &instance, claim.dir(), options.clock)?;
     stack.watch.set_start_step(options.start_step);
     let exe = match &options.service_exe {
@@ -142,10 +137,19 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     Ok(summary)
 }
 
+/// Whatever a killed stack left in shared memory goes before a start.
+pub(crate) fn remove_dead_nodes() {
+    match runtime::ipc::clean_up_dead_nodes() {
+        Ok(0) => {}
+        Ok(n) => tracing::info!("removed the resources of {n} dead iceoryx2 nodes"),
+        Err(e) => tracing::warn!("could not clean up dead iceoryx2 nodes: {e:#}"),
+    }
+}
+
 /// Launch the services of the run: the recorder first, if asked for, so that it sees the
 /// very first state; then the plant (the FRI driver before the emulator, which then sends to
 /// the port the driver bound); the controller last.
-fn launch(stack: &mut Stack, options: &RunOptions, exe: &Path) -> Result<()> {
+pub(crate) fn launch(stack: &mut Stack, options: &RunOptions, exe: &Path) -> Result<()> {
     let spec = stack.spec().clone();
     let cpus = runtime::rt::allowed_cpus();
     let placed = match options.clock {

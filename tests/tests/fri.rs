@@ -224,3 +224,51 @@ fn a_drop_burst_on_the_fri_link_is_named_and_leaves_nothing_running() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_dry_run_holds_still_in_command_mode_and_runs_no_action() {
+    let _alone = alone_on_the_machine();
+    let dir = scratch("fri-dry-run");
+    let run = run_cli(
+        &dir,
+        None,
+        &["--plant", "fri", "--dry-run", "--dry-run-seconds", "2"],
+    );
+    let (out, err) = (run.stdout(), run.stderr());
+    assert_eq!(run.code(), Some(0), "{out}\n{err}");
+    let report = run.summary.as_ref().expect("the dry run's report");
+    for drift in ["commanded_drift", "measured_drift"] {
+        let mm = report[drift]["max_translation_mm"].as_f64().unwrap();
+        let deg = report[drift]["max_rotation_deg"].as_f64().unwrap();
+        assert!(mm < 0.5 && deg < 0.5, "{drift}: {mm} mm, {deg}°\n{out}");
+    }
+    assert!(run.number("commanded_s") >= 2.0, "{out}");
+    assert_eq!(report["actions_run"], 0, "{out}");
+    assert_eq!(report["left_command_mode_cleanly"], true, "{out}");
+    assert!(
+        out.contains("KRC in command mode: holding a zero twist"),
+        "{out}"
+    );
+    assert!(
+        out.contains("the driver left command mode and exited"),
+        "{out}"
+    );
+    assert!(out.contains("dry run: SUCCESS"), "{out}");
+    assert!(out.contains("actions:         none run"), "{out}");
+    // No phase of the task started: no push ran.
+    assert!(!out.contains("phase "), "{out}");
+    assert!(err.contains("KRC in monitor mode"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_dry_run_needs_the_fri_plant() {
+    let dir = scratch("dry-run-sim");
+    let run = run_cli(&dir, None, &["--dry-run"]);
+    assert_eq!(run.code(), Some(2), "{}", run.stderr());
+    assert!(
+        run.stderr().contains("--dry-run checks the FRI link"),
+        "{}",
+        run.stderr()
+    );
+}
