@@ -257,7 +257,10 @@ fn a_dry_run_holds_still_in_command_mode_and_runs_no_action() {
     assert!(out.contains("actions:         none run"), "{out}");
     // No phase of the task started: no push ran.
     assert!(!out.contains("phase "), "{out}");
-    assert!(err.contains("KRC in monitor mode"), "{err}");
+    assert!(
+        out.contains("left command mode: cleanly, at the stop request"),
+        "{out}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -271,4 +274,47 @@ fn a_dry_run_needs_the_fri_plant() {
         "{}",
         run.stderr()
     );
+}
+
+#[test]
+fn a_dry_run_against_a_krc_at_an_address_enters_and_leaves_command_mode_once() {
+    let _alone = alone_on_the_machine();
+    let port = free_udp_port();
+    let krc = format!("127.0.0.1:{port}");
+    let args = [
+        "--plant",
+        "fri",
+        "--krc",
+        &krc,
+        "--dry-run",
+        "--dry-run-seconds",
+        "1",
+    ];
+    let run = LiveRun::start("fri-dry-krc", &args);
+    let deadline = Instant::now() + STARTUP;
+    while !udp_port_bound(port) {
+        assert!(Instant::now() < deadline, "the driver never bound {krc}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let emulator = Command::new(supervisor_exe())
+        .arg("krc-sim")
+        .args(["--port", &port.to_string(), "--lenient-quality"])
+        .args(["--cycles", "60000", "--rt-priority", "90"])
+        .env("RUST_LOG", "info")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start the emulated KRC");
+    let (code, out) = run.finish();
+    signal(emulator.id() as i32, libc::SIGTERM);
+    let emulated = emulator.wait_with_output().expect("emulator output");
+    let emulator_log = String::from_utf8_lossy(&emulated.stderr);
+    assert_eq!(code, Some(0), "{out}\n{emulator_log}");
+    assert!(out.contains("dry run: SUCCESS"), "{out}");
+    assert!(out.contains(&format!("krc:             {krc}")), "{out}");
+    assert!(
+        emulator_log.contains("command_entries: 1"),
+        "{emulator_log}"
+    );
+    assert!(!emulator_log.contains("fallback at"), "{emulator_log}");
 }
