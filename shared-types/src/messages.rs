@@ -860,6 +860,13 @@ pub struct LinkDiagnostics {
     /// Cycles in which the driver held still for want of a fresh twist command.
     #[describe(about = "Cycles held for want of a fresh command")]
     pub commands_missed: u64,
+    /// The TCP the driver commands in this cycle, in the world frame: the frame it integrates
+    /// the admitted twists into while the robot controller executes its commands (the desired
+    /// TCP in joint mode), the mirrored measured one otherwise.
+    #[describe(
+        about = "TCP commanded this cycle, world frame (the mirrored one while not commanding)"
+    )]
+    pub commanded_tcp: Pose,
     /// Why the robot controller last left command mode, as a driver-specific code (0: never).
     #[describe(about = "Why command mode was last left (0: never)")]
     pub last_fallback: u32,
@@ -946,7 +953,7 @@ mod tests {
         assert_eq!(size_of::<ActionCommand>(), 16 + 152);
         assert_eq!(size_of::<ActionStatus>(), 24 + 24 + 32);
         assert_eq!(size_of::<ObjectPoses>(), 24 + 56 * MAX_OBJECTS);
-        assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 32 + 8);
+        assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 32 + 56 + 8);
         for align in [
             align_of::<RobotState>(),
             align_of::<TwistCommand>(),
