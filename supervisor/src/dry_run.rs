@@ -344,7 +344,13 @@ pub fn dry_run(task: &ResolvedTask, options: &RunOptions, seconds: f64) -> Resul
     let instance = options.instance.clone().unwrap_or_else(fresh_instance);
     let claim = claim_instance(&instance)?;
     run::remove_dead_nodes();
-    let mut stack = Stack::open(task, &instance, claim.dir(), ClockMode::Realtime)?;
+    let mut stack = Stack::open(
+        task,
+        &options.robot,
+        &instance,
+        claim.dir(),
+        ClockMode::Realtime,
+    )?;
     stack.watch.set_start_step(options.start_step);
     // The supervisor's own subscriptions with deep buffers: every cycle counts for the drift.
     let node = runtime::ipc::node("dry-run", &instance)?;

@@ -161,8 +161,8 @@ fn every_message_field_is_in_every_form() {
         every_form_carries_every_leaf::<ObjectPoses>("ObjectPoses"),
         every_form_carries_every_leaf::<LinkDiagnostics>("LinkDiagnostics"),
     ];
-    // 2 + 7 + 6 + 6 + 6; 3 + 6 + 2; 3 + 19; 8; 3 + 2 x 7; 12.
-    assert_eq!(leaves, [27, 11, 22, 8, 17, 12]);
+    // 2 + 7 + 6 + 6 + 6 + 1 + 3; 3 + 6 + 2; 3 + 19; 8; 3 + 2 x 7; 12 + 7.
+    assert_eq!(leaves, [31, 11, 22, 8, 17, 19]);
 }
 
 #[test]
@@ -196,7 +196,7 @@ struct GrownState {
 fn a_field_added_to_a_message_shows_up_in_every_form() {
     assert_eq!(
         every_form_carries_every_leaf::<GrownState>("GrownState"),
-        27 + 2
+        31 + 2
     );
     let grown = GrownState {
         added_frame: 1,
