@@ -36,6 +36,8 @@ use crate::terminal::Verbosity;
 const PERIOD: Duration = Duration::from_millis(1);
 /// How long a loop may take to start answering before it counts as broken.
 const STARTUP: Duration = Duration::from_secs(20);
+/// How long the plant may take, after its last state, to write its timing log and exit.
+const PLANT_LOG_GRACE: Duration = Duration::from_secs(10);
 
 /// Command line of `supervisor bench`.
 #[derive(Debug, Clone, clap::Args)]
@@ -415,7 +417,14 @@ fn drive_stack(stack: &mut Stack, cycles: u64, notes: &mut Vec<String>) -> Resul
             bail!("the stack did not finish {cycles} cycles in time");
         }
         if let Some((name, status)) = stack.services.poll_exited() {
-            if name == "plant" && status.success() {
+            // The controller ends cleanly when the plant publishes its last state; the plant
+            // exits a moment later, once its timing log is written.
+            let plant_ended = match name {
+                "plant" => Some(status),
+                _ if status.success() => stack.services.wait_for_exit("plant", PLANT_LOG_GRACE),
+                _ => None,
+            };
+            if plant_ended.is_some_and(|s| s.success()) {
                 return Ok(());
             }
             bail!("the {name} exited during the bench ({status})");
