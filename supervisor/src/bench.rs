@@ -416,15 +416,9 @@ fn drive_stack(stack: &mut Stack, cycles: u64, notes: &mut Vec<String>) -> Resul
         if Instant::now() > limit {
             bail!("the stack did not finish {cycles} cycles in time");
         }
-        if let Some((name, status)) = stack.services.poll_exited() {
-            // The controller ends cleanly when the plant publishes its last state; the plant
-            // exits a moment later, once its timing log is written.
-            let plant_ended = match name {
-                "plant" => Some(status),
-                _ if status.success() => stack.services.wait_for_exit("plant", PLANT_LOG_GRACE),
-                _ => None,
-            };
-            if plant_ended.is_some_and(|s| s.success()) {
+        // The plant writes its timing log before it exits, after its last state.
+        if let Some((name, status)) = stack.services.poll_exit_cause("plant", PLANT_LOG_GRACE) {
+            if name == "plant" && status.success() {
                 return Ok(());
             }
             bail!("the {name} exited during the bench ({status})");

@@ -62,7 +62,7 @@ pub struct KrcCheckArgs {
     #[arg(long)]
     pub bind: Option<IpAddr>,
     /// How long to watch the link once measurements flow, s.
-    #[arg(long, default_value_t = 3.0, value_parser = parse_seconds)]
+    #[arg(long, default_value_t = 3.0, value_parser = crate::parse_seconds)]
     pub seconds: f64,
     /// Print the report as JSON.
     #[arg(long)]
@@ -87,18 +87,6 @@ pub fn parse_krc(text: &str) -> Result<SocketAddr, String> {
         .filter(|p| *p != 0)
         .ok_or_else(|| format!("`{port}` is not a UDP port: must be a number in 1..=65535"))?;
     Ok(SocketAddr::new(ip, port))
-}
-
-/// A watch time: positive, finite, at most an hour.
-fn parse_seconds(text: &str) -> Result<f64, String> {
-    let seconds: f64 = text
-        .parse()
-        .map_err(|_| format!("`{text}` is not a number of seconds"))?;
-    if seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0 {
-        Ok(seconds)
-    } else {
-        Err(format!("{seconds} s is out of range (0, 3600]"))
-    }
 }
 
 /// What one measurement said, as far as the judgement needs it over time.

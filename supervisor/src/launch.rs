@@ -72,8 +72,25 @@ impl Services {
         None
     }
 
+    /// The first exit since the last call, as the cause to name: a service that ended
+    /// cleanly did so because the plant announced its last state, so the plant's own exit,
+    /// if it follows within `grace` (once its logs are written), is named instead.
+    pub fn poll_exit_cause(
+        &mut self,
+        plant: &'static str,
+        grace: Duration,
+    ) -> Option<(&'static str, ExitStatus)> {
+        let (service, status) = self.poll_exited()?;
+        if service != plant && status.success() {
+            if let Some(plant_status) = self.wait_for_exit(plant, grace) {
+                return Some((plant, plant_status));
+            }
+        }
+        Some((service, status))
+    }
+
     /// Waits up to `within` for the running service `name` to exit; its status if it did.
-    pub fn wait_for_exit(&mut self, name: &str, within: Duration) -> Option<ExitStatus> {
+    fn wait_for_exit(&mut self, name: &str, within: Duration) -> Option<ExitStatus> {
         let service = self
             .list
             .iter_mut()

@@ -110,7 +110,7 @@ pub enum Command {
         json: bool,
         /// Bound of each start-up step, s: the recorder coming up, the plant's first state
         /// after its launch, the controller's first command after that state.
-        #[arg(long, default_value_t = health::DEFAULT_START_STEP.as_secs_f64(), value_parser = parse_start_timeout)]
+        #[arg(long, default_value_t = health::DEFAULT_START_STEP.as_secs_f64(), value_parser = parse_seconds)]
         start_timeout: f64,
         /// With `--plant fri`: enter command mode through the normal handshake, command a zero
         /// twist, leave command mode, and report the drift of the commanded and the measured
@@ -118,7 +118,7 @@ pub enum Command {
         #[arg(long)]
         dry_run: bool,
         /// How long the dry run commands the zero twist, s.
-        #[arg(long, default_value_t = dry_run::DEFAULT_SECONDS, value_parser = parse_start_timeout, requires = "dry_run")]
+        #[arg(long, default_value_t = dry_run::DEFAULT_SECONDS, value_parser = parse_seconds, requires = "dry_run")]
         dry_run_seconds: f64,
     },
     /// Check the FRI link to a KUKA controller in monitor mode (never commanding): whether
@@ -197,8 +197,9 @@ pub enum Command {
     KrcSim(krc_emulator::sim::KrcSimArgs),
 }
 
-/// A start-up bound: positive, finite, at most an hour.
-fn parse_start_timeout(text: &str) -> Result<f64, String> {
+/// A duration in seconds from the command line (a start-up bound, a watch time): positive,
+/// finite, at most an hour.
+pub(crate) fn parse_seconds(text: &str) -> Result<f64, String> {
     let seconds: f64 = text
         .parse()
         .map_err(|_| format!("`{text}` is not a number of seconds"))?;
@@ -252,6 +253,33 @@ fn csv(run: &std::path::Path, out: Option<PathBuf>, force: bool) -> anyhow::Resu
     recorder::export_csv(&recorder::read_run(run)?, &out, &stem)
 }
 
+/// Print a run's outcome (as text, or as one line of JSON), write it as JSON to `summary` if
+/// asked, and give the exit code of its success.
+fn print_outcome<R: serde::Serialize + std::fmt::Display>(
+    outcome: &R,
+    success: bool,
+    json: bool,
+    summary: Option<PathBuf>,
+) -> ExitCode {
+    if json {
+        println!("{}", serde_json::to_string(outcome).unwrap_or_default());
+    } else {
+        println!("{outcome}");
+    }
+    if let Some(path) = summary {
+        let text = serde_json::to_string_pretty(outcome).unwrap_or_default();
+        if let Err(e) = std::fs::write(&path, text) {
+            eprintln!("error: cannot write {}: {e}", path.display());
+            return ExitCode::from(EXIT_STARTUP);
+        }
+    }
+    if success {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_TASK_FAILED)
+    }
+}
+
 /// Print the files a command wrote, one per line, or its error.
 fn list_files(result: anyhow::Result<Vec<PathBuf>>) -> ExitCode {
     match result {
@@ -285,23 +313,7 @@ fn dry_run_with(
             return ExitCode::from(EXIT_STARTUP);
         }
     };
-    if json {
-        println!("{}", serde_json::to_string(&report).unwrap_or_default());
-    } else {
-        println!("{report}");
-    }
-    if let Some(path) = summary {
-        let text = serde_json::to_string_pretty(&report).unwrap_or_default();
-        if let Err(e) = std::fs::write(&path, text) {
-            eprintln!("error: cannot write {}: {e}", path.display());
-            return ExitCode::from(EXIT_STARTUP);
-        }
-    }
-    if report.success {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(EXIT_TASK_FAILED)
-    }
+    print_outcome(&report, report.success, json, summary)
 }
 
 /// Run the command line.
@@ -475,25 +487,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 return dry_run_with(&task, &options, dry_run_seconds, json, summary);
             }
             match run::run(&task, &options) {
-                Ok(result) => {
-                    if json {
-                        println!("{}", serde_json::to_string(&result).unwrap_or_default());
-                    } else {
-                        println!("{result}");
-                    }
-                    if let Some(path) = summary {
-                        let json = serde_json::to_string_pretty(&result).unwrap_or_default();
-                        if let Err(e) = std::fs::write(&path, json) {
-                            eprintln!("error: cannot write {}: {e}", path.display());
-                            return ExitCode::from(EXIT_STARTUP);
-                        }
-                    }
-                    if result.success {
-                        ExitCode::SUCCESS
-                    } else {
-                        ExitCode::from(EXIT_TASK_FAILED)
-                    }
-                }
+                Ok(result) => print_outcome(&result, result.success, json, summary),
                 Err(e) => {
                     eprintln!("error: {e:#}");
                     ExitCode::from(EXIT_STARTUP)

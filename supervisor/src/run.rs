@@ -268,17 +268,10 @@ fn fault(stack: &mut Stack, task: &ResolvedTask, plant: &PlantChoice) -> Result<
             signal: signals::stop_signal(),
         }));
     }
-    if let Some((mut service, mut status)) = stack.services.poll_exited() {
-        // The controller ends cleanly only when the plant announces its shutdown; the plant's
-        // own exit, a moment later, is the cause to name.
-        if service != plant.service() && status.success() {
-            if let Some(plant_status) = stack
-                .services
-                .wait_for_exit(plant.service(), PLANT_EXIT_GRACE)
-            {
-                (service, status) = (plant.service(), plant_status);
-            }
-        }
+    if let Some((service, status)) = stack
+        .services
+        .poll_exit_cause(plant.service(), PLANT_EXIT_GRACE)
+    {
         // A driver that stops because the robot controller left command mode says why in
         // its link diagnostics.
         let _ = stack.watch.poll();

@@ -5,27 +5,18 @@ mod common;
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use common::{no_services_left, run_cli, scratch, signal, supervisor_exe, wait_for_death, LiveRun};
+use common::{
+    alone_on_the_machine, free_udp_port, no_services_left, run_cli, scratch, signal,
+    supervisor_exe, wait_for_death, LiveRun,
+};
 use shared_types::status;
 
 const STARTUP: Duration = Duration::from_secs(30);
 
 /// FRI interface state of command mode, as the link diagnostics carry it.
 const COMMAND_MODE: u32 = 2;
-
-/// One FRI stack at a time. Each runs an emulated KRC with physics, the driver, the controller
-/// and a recorder on 2-ms deadlines; where real-time scheduling is refused, two of them side by
-/// side on a 2-core machine miss those deadlines and the emulated KRC rightly aborts the link.
-static ONE_STACK_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-fn alone_on_the_machine() -> MutexGuard<'static, ()> {
-    ONE_STACK_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner())
-}
 
 /// What a recording says about which plant ran.
 fn assert_recorded_through_the_fri_link(mcap: &Path) {
@@ -135,12 +126,6 @@ fn killing_the_fri_driver_mid_push_is_named_and_leaves_nothing_running() {
     assert!(no_services_left(&instance), "services left running");
     assert_recorded_through_the_fri_link(&mcap);
     std::fs::remove_dir_all(&dir).ok();
-}
-
-/// A UDP port free on loopback right now.
-fn free_udp_port() -> u16 {
-    let socket = std::net::UdpSocket::bind("127.0.0.1:0").expect("a free port");
-    socket.local_addr().expect("address").port()
 }
 
 /// Whether some socket on this machine is bound to UDP `port`.

@@ -7,26 +7,9 @@ mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
-use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use common::{scratch, signal, supervisor_exe};
-
-/// One emulated KRC at a time: two of them side by side on a 2-core machine without
-/// real-time scheduling miss their cycles.
-static ONE_KRC_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-fn alone_on_the_machine() -> MutexGuard<'static, ()> {
-    ONE_KRC_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner())
-}
-
-/// A UDP port free on loopback right now.
-fn free_udp_port() -> u16 {
-    let socket = std::net::UdpSocket::bind("127.0.0.1:0").expect("a free port");
-    socket.local_addr().expect("address").port()
-}
+use common::{alone_on_the_machine, free_udp_port, scratch, signal, supervisor_exe};
 
 /// An emulated KRC sending to `port` on loopback, with the given fault options; its log goes
 /// to a file of the scratch directory.

@@ -11,16 +11,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{no_services_left, scratch, signal, supervisor_exe, LiveRun};
+use common::{alone_on_the_machine, no_services_left, scratch, signal, supervisor_exe, LiveRun};
 
 const STARTUP: Duration = Duration::from_secs(30);
-
-/// One realtime stack of this file at a time: several on two cores miss their deadlines, and
-/// these tests are about ownership, not load.
-fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-}
 
 /// The run directories of the user running the tests, as the supervisor picks them.
 fn run_root() -> PathBuf {
@@ -44,7 +37,7 @@ fn run_under(instance: &str, args: &[&str]) -> (Option<i32>, String, String) {
 
 #[test]
 fn a_second_stack_under_a_name_in_use_is_refused_on_both_clocks() {
-    let _one = one_at_a_time();
+    let _one = alone_on_the_machine();
     let mut first = LiveRun::start("owned", &["--clock", "realtime"]);
     first
         .wait_for_line("phase 1/", STARTUP)
@@ -72,7 +65,7 @@ fn a_second_stack_under_a_name_in_use_is_refused_on_both_clocks() {
 
 #[test]
 fn a_second_controller_started_by_hand_cannot_publish_into_a_running_stack() {
-    let _one = one_at_a_time();
+    let _one = alone_on_the_machine();
     let mut run = LiveRun::start("intruder", &["--clock", "realtime"]);
     run.wait_for_line("phase 1/", STARTUP)
         .unwrap_or_else(|| panic!("stack started:\n{}", run.transcript()));
@@ -130,7 +123,7 @@ fn killed_supervisor(tag: &str) -> (String, u32, PathBuf) {
 
 #[test]
 fn a_killed_supervisors_run_directory_is_gone_after_the_next_start() {
-    let _one = one_at_a_time();
+    let _one = alone_on_the_machine();
     // The next start under another name sweeps the directory away.
     let (instance, _, dir) = killed_supervisor("killed-sup");
     let (code, stdout, stderr) = run_under(&format!("after-{instance}"), &[]);
@@ -171,7 +164,7 @@ fn executable_for_everyone(dir: &Path) -> PathBuf {
 
 #[test]
 fn another_user_starts_a_stack_beside_roots() {
-    let _one = one_at_a_time();
+    let _one = alone_on_the_machine();
     // SAFETY: geteuid(2) cannot fail.
     if unsafe { libc::geteuid() } != 0 {
         panic!("this test runs a stack as `nobody` and needs root to do so");
@@ -212,7 +205,7 @@ fn another_user_starts_a_stack_beside_roots() {
 
 #[test]
 fn a_slow_recorder_no_longer_fails_the_start_and_a_stuck_one_is_named() {
-    let _one = one_at_a_time();
+    let _one = alone_on_the_machine();
     let dir = scratch("slow-recorder");
     let recording = dir.join("run.mcap");
     let recording = recording.to_str().unwrap();

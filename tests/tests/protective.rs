@@ -6,20 +6,9 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, MutexGuard};
 
-use common::{default_task_with, run_cli, scratch, CliRun};
+use common::{alone_on_the_machine, default_task_with, run_cli, scratch, CliRun};
 use shared_types::{status, RobotState};
-
-/// One stack at a time: an FRI stack runs on 2-ms deadlines, and a lockstep stack beside it
-/// takes a whole core (see `fri.rs`).
-static ONE_STACK_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-fn alone_on_the_machine() -> MutexGuard<'static, ()> {
-    ONE_STACK_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner())
-}
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let path = dir.join(name);

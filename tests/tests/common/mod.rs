@@ -87,6 +87,22 @@ pub fn run_cli(dir: &Path, task: Option<&Path>, args: &[&str]) -> CliRun {
     CliRun { output, summary }
 }
 
+/// One realtime stack (or emulated KRC) of a test file at a time. Each runs on 1- to 2-ms
+/// deadlines; where real-time scheduling is refused, two side by side on a 2-core machine miss
+/// them and the emulated KRC rightly aborts the link. A failed test does not block the others.
+pub fn alone_on_the_machine() -> std::sync::MutexGuard<'static, ()> {
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// A UDP port free on loopback right now.
+pub fn free_udp_port() -> u16 {
+    let socket = std::net::UdpSocket::bind("127.0.0.1:0").expect("a free port");
+    socket.local_addr().expect("address").port()
+}
+
 fn unique() -> u64 {
     static N: AtomicU64 = AtomicU64::new(0);
     N.fetch_add(1, Ordering::SeqCst)
