@@ -2,6 +2,8 @@
 //! the CLI, watching a live run, reading traces.
 #![allow(dead_code)] // each test file uses a different subset
 
+pub mod python;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Output};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
