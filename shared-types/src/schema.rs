@@ -174,6 +174,22 @@ pub struct Physics {
     pub contact_frequency: f64,
     /// The same for contacts with the table, Hz.
     pub table_contact_frequency: f64,
+    /// What solves the friction between the objects and the table.
+    pub table_friction: TableFriction,
+}
+
+/// What solves the friction between the objects and the table.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TableFriction {
+    /// The plant, exactly: Coulomb's law in the plane over the points the object rests on,
+    /// with Rapier's normal forces. A freely sliding object decelerates at µg in every
+    /// direction.
+    #[default]
+    Planar,
+    /// Rapier's own contact friction, kept for comparison: its sliding friction comes out
+    /// 6–12 % low depending on the direction of motion.
+    Rapier,
 }
 
 impl Default for Physics {
@@ -182,8 +198,11 @@ impl Default for Physics {
             dt: 0.001,
             solver_iterations: 4,
             gravity: -9.81,
-            contact_frequency: 30.0,
+            // A pusher sinks about 0.3 mm into a 2 kg block at its push force (1 mm at 30 Hz,
+            // 0.05 mm at 200 Hz, where the push regulation of some scenarios times out).
+            contact_frequency: 60.0,
             table_contact_frequency: 60.0,
+            table_friction: TableFriction::default(),
         }
     }
 }

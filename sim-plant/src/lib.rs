@@ -1,9 +1,11 @@
 //! The simulated plant: a Rapier world built from a scene file, its simulated force/torque
 //! sensor, and the plant process loop that publishes robot state and applies twist commands.
 
+pub mod friction;
 pub mod plant;
 pub mod sensor;
 pub mod trace;
+pub mod validation;
 pub mod world;
 
 use anyhow::Result;

@@ -7,14 +7,19 @@
 //! passive compliance of the paper's sponge and of a real sensor. What the sensor reports is the
 //! spring-damper wrench, i.e. the wrench the environment applies to the tool in steady state.
 //!
+//! The friction between the objects and the table is the plant's own (see [`crate::friction`]):
+//! Rapier solves the normal forces, and its friction for those pairs is switched off by a
+//! contact hook. The scene's `physics.table_friction = "rapier"` keeps Rapier's instead.
+//!
 //! Solver settings follow what pushing needs: Coulomb
 //! friction (the default model produces no tangential impulses, so off-centre pushes would not
 //! turn anything), no contact recycling (it froze contact points while the tool slid along a
 //! face), no sleeping, no CCD. With these, runs are bit-identical run to run.
 
+use crate::friction::{self, PlanarInertia, Support};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
-use shared_types::schema::{FrictionCombine, Scene, Shape};
+use shared_types::schema::{FrictionCombine, Scene, Shape, TableFriction};
 
 /// Measured and true state of the world after a step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,6 +53,12 @@ pub struct World {
     wrist: RigidBodyHandle,
     tool: RigidBodyHandle,
     objects: Vec<RigidBodyHandle>,
+    object_surfaces: Vec<ObjectSurfaces>,
+    table_collider: ColliderHandle,
+    /// Whether the plant brings Rapier's object–table friction to the exact one.
+    plant_friction: bool,
+    /// Per object: the wrench that makes up the difference, applied through the next step.
+    friction_corrections: Vec<Wrench>,
     /// Wrist pose in the world (sensor origin, tool orientation), integrated from commands in
     /// f64 so that slow motions do not lose resolution.
     wrist_pose: Isometry3<f64>,
@@ -59,6 +70,55 @@ pub struct World {
     linear_damping: Vector3<f64>,
     angular_damping: Vector3<f64>,
     dt: f64,
+}
+
+/// Below this speed a support point sticks to the table, m/s.
+const STICKING_SPEED: f64 = 1e-5;
+/// How much of the friction correction is kept per step while an object sticks: Rapier's own
+/// friction holds a sticking object exactly, so the correction fades (in about 20 ms).
+const STICK_FADE: f64 = 0.95;
+
+/// A force and a torque about an object's centre of mass, world frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Wrench {
+    force: Vector3<f64>,
+    torque: Vector3<f64>,
+}
+
+/// One point where an object rests on the table, as Rapier's step left it.
+struct TableContact {
+    /// From the object's centre of mass, world frame, m.
+    offset: Vector3<f64>,
+    /// The table's normal impulse over the step, N·s.
+    normal_impulse: f64,
+    /// Rapier's friction impulse on the object over the step, world frame, N·s.
+    friction_impulse: Vector3<f64>,
+}
+
+/// The friction directions Rapier's Coulomb solver uses for a contact normal: its
+/// deterministic basis (Pixar's branchless orthonormal basis), so that its friction impulses,
+/// reported in that basis, can be read back in the world frame.
+fn tangent_basis(normal: Vector3<f64>) -> [Vector3<f64>; 2] {
+    let sign = 1.0f64.copysign(normal.z);
+    let a = -1.0 / (sign + normal.z);
+    let b = normal.x * normal.y * a;
+    let first = Vector3::new(b, sign + normal.y * normal.y * a, -normal.y);
+    [first, normal.cross(&first)]
+}
+
+/// An object's colliders and the friction coefficient it has with the table.
+struct ObjectSurfaces {
+    colliders: Vec<ColliderHandle>,
+    table_friction: f64,
+}
+
+/// The coefficient two surfaces have together, by the rule [`FrictionCombine`] documents
+/// (the table's rule is `min`).
+fn combined_friction(table: f64, object: f64, rule: FrictionCombine) -> f64 {
+    match rule {
+        FrictionCombine::Min => table.min(object),
+        FrictionCombine::Max => table.max(object),
+    }
 }
 
 fn v(a: [f64; 3]) -> Vector {
@@ -137,19 +197,22 @@ fn attach_shapes(
     shapes: &[Shape],
     mass: f64,
     (friction, combine): (f64, FrictionCombine),
-) {
+) -> Vec<ColliderHandle> {
     let total_volume: f64 = shapes.iter().map(volume).sum();
-    for shape in shapes {
-        colliders.insert_with_parent(
-            collider(shape)
-                .mass((mass * volume(shape) / total_volume) as f32)
-                .friction(friction as f32)
-                .friction_combine_rule(combine_rule(combine))
-                .build(),
-            body,
-            bodies,
-        );
-    }
+    shapes
+        .iter()
+        .map(|shape| {
+            colliders.insert_with_parent(
+                collider(shape)
+                    .mass((mass * volume(shape) / total_volume) as f32)
+                    .friction(friction as f32)
+                    .friction_combine_rule(combine_rule(combine))
+                    .build(),
+                body,
+                bodies,
+            )
+        })
+        .collect()
 }
 
 impl World {
@@ -182,7 +245,8 @@ impl World {
                 .translation(Vector::new(0.0, 0.0, -(t.size[2] / 2.0) as f32))
                 .build(),
         );
-        colliders.insert_with_parent(
+        let plant_solves_friction = scene.physics.table_friction == TableFriction::Planar;
+        let table_collider = colliders.insert_with_parent(
             ColliderBuilder::cuboid(
                 (t.size[0] / 2.0) as f32,
                 (t.size[1] / 2.0) as f32,
@@ -196,6 +260,7 @@ impl World {
         );
 
         let mut objects = Vec::new();
+        let mut object_surfaces = Vec::new();
         for object in &scene.objects {
             let pose = yaw_pose(object.position, object.yaw_deg);
             let handle = bodies.insert(
@@ -204,7 +269,7 @@ impl World {
                     .can_sleep(false)
                     .build(),
             );
-            attach_shapes(
+            let shapes = attach_shapes(
                 &mut bodies,
                 &mut colliders,
                 handle,
@@ -213,6 +278,14 @@ impl World {
                 (object.friction, object.friction_combine),
             );
             objects.push(handle);
+            object_surfaces.push(ObjectSurfaces {
+                colliders: shapes,
+                table_friction: combined_friction(
+                    t.friction,
+                    object.friction,
+                    object.friction_combine,
+                ),
+            });
         }
 
         // The tool (TCP frame) and the wrist (sensor origin, above the TCP).
@@ -300,6 +373,10 @@ impl World {
             wrist,
             tool,
             objects,
+            object_surfaces,
+            table_collider,
+            plant_friction: plant_solves_friction,
+            friction_corrections: vec![Wrench::default(); scene.objects.len()],
             wrist_pose,
             wrist_linear: Vector3::zeros(),
             wrist_angular: Vector3::zeros(),
@@ -365,6 +442,128 @@ impl World {
             &(),
             &(),
         );
+        if self.plant_friction {
+            self.apply_table_friction();
+        }
+    }
+
+    /// Where object `index` rests on the table, as Rapier's last step left it.
+    fn supports(&self, index: usize, centre: &Vector3<f64>) -> Vec<TableContact> {
+        let mut supports = Vec::new();
+        for collider in &self.object_surfaces[index].colliders {
+            let Some(pair) = self
+                .narrow_phase
+                .contact_pair(self.table_collider, *collider)
+            else {
+                continue;
+            };
+            // The point on the object's surface and the impulses on the object, from
+            // whichever side of the pair it is (Rapier reports them for the first).
+            let object_first = pair.collider1 == *collider;
+            let sign = if object_first { 1.0 } else { -1.0 };
+            let pose = *self.colliders[*collider].position();
+            for manifold in pair.solver_manifolds() {
+                let basis = tangent_basis(-vec_f64(manifold.data.normal));
+                for point in &manifold.points {
+                    if point.data.impulse <= 0.0 {
+                        continue;
+                    }
+                    let local = if object_first {
+                        point.local_p1
+                    } else {
+                        point.local_p2
+                    };
+                    let tangent = point.data.tangent_impulse;
+                    supports.push(TableContact {
+                        offset: vec_f64(pose * local) - centre,
+                        normal_impulse: point.data.impulse as f64,
+                        friction_impulse: (basis[0] * tangent.x as f64
+                            + basis[1] * tangent.y as f64)
+                            * sign,
+                    });
+                }
+            }
+        }
+        supports
+    }
+
+    /// Bring Rapier's object–table friction to the exact one (see [`crate::friction`]).
+    ///
+    /// Rapier's friction stays in its solve, so that every other contact (a tool dragging an
+    /// object, an object on another) feels the table's resistance within the step. What it
+    /// lacks is made up by a correcting wrench on the object, carried into the next step as
+    /// an external force and torque, where Rapier's contacts answer it like any load: the
+    /// correction is the exact friction of this step (solved from the velocity the step would
+    /// have left without any table friction) less what Rapier and the previous correction
+    /// gave. It includes the friction's tipping moment (friction acts at the base, below the
+    /// centre of mass). Where the object sticks, Rapier's friction holds it exactly and the
+    /// correction fades, so no force lingers on an object at rest.
+    fn apply_table_friction(&mut self) {
+        let dt = self.dt;
+        for index in 0..self.objects.len() {
+            let handle = self.objects[index];
+            let centre = vec_f64(self.bodies[handle].center_of_mass());
+            let contacts = self.supports(index, &centre);
+            let mu = self.object_surfaces[index].table_friction;
+            let previous = self.friction_corrections[index];
+            let body = &mut self.bodies[handle];
+            body.reset_forces(false);
+            body.reset_torques(false);
+            if contacts.is_empty() {
+                self.friction_corrections[index] = Wrench::default();
+                continue;
+            }
+            let inertia = PlanarInertia {
+                mass: body.mass() as f64,
+                yaw_inertia: yaw_inertia(body),
+            };
+            // The table friction this step applied: Rapier's and the previous correction.
+            let rapier_force: Vector3<f64> = contacts.iter().map(|c| c.friction_impulse).sum();
+            let rapier_torque: Vector3<f64> = contacts
+                .iter()
+                .map(|c| c.offset.cross(&c.friction_impulse))
+                .sum();
+            let applied_force = rapier_force + previous.force * dt;
+            let applied_torque = rapier_torque + previous.torque * dt;
+            let (linear, angular) = (vec_f64(body.linvel()), vec_f64(body.angvel()));
+            let without_friction = Vector3::new(
+                linear.x - applied_force.x / inertia.mass,
+                linear.y - applied_force.y / inertia.mass,
+                angular.z - applied_torque.z / inertia.yaw_inertia,
+            );
+            let supports: Vec<Support> = contacts
+                .iter()
+                .map(|c| Support {
+                    offset: c.offset.xy(),
+                    normal_impulse: c.normal_impulse,
+                })
+                .collect();
+            let exact = friction::solve(&inertia, without_friction, &supports, mu);
+            let exact_force: Vector3<f64> = exact
+                .impulses
+                .iter()
+                .map(|p| Vector3::new(p.x, p.y, 0.0))
+                .sum();
+            let exact_torque: Vector3<f64> = contacts
+                .iter()
+                .zip(&exact.impulses)
+                .map(|(c, p)| c.offset.cross(&Vector3::new(p.x, p.y, 0.0)))
+                .sum();
+            let mut correction = Wrench {
+                force: previous.force + (exact_force - applied_force) / dt,
+                torque: previous.torque + (exact_torque - applied_torque) / dt,
+            };
+            let sticks = supports
+                .iter()
+                .all(|s| crate::friction::point_speed(&exact.velocity, &s.offset) < STICKING_SPEED);
+            if sticks {
+                correction.force *= STICK_FADE;
+                correction.torque *= STICK_FADE;
+            }
+            body.add_force(v(correction.force.into()), false);
+            body.add_torque(v(correction.torque.into()), false);
+            self.friction_corrections[index] = correction;
+        }
     }
 
     /// What the robot measures now.
@@ -407,10 +606,80 @@ impl World {
             .map(|h| iso_f64(self.bodies[*h].position()))
     }
 
+    /// Rapier's friction impulse from the table on object `index` over the last step, world
+    /// frame, N·s.
+    pub fn table_friction_impulse(&self, index: usize) -> Vector3<f64> {
+        let centre = vec_f64(self.bodies[self.objects[index]].center_of_mass());
+        self.supports(index, &centre)
+            .iter()
+            .map(|contact| contact.friction_impulse)
+            .sum()
+    }
+
+    /// Linear and angular velocity of object `index` (scene order), world frame.
+    pub fn object_velocity(&self, index: usize) -> (Vector3<f64>, Vector3<f64>) {
+        let body = &self.bodies[self.objects[index]];
+        (vec_f64(body.linvel()), vec_f64(body.angvel()))
+    }
+
+    /// Set the velocity of object `index`: the start of a free slide or spin, for validating
+    /// the contact physics against theory.
+    pub fn set_object_velocity(
+        &mut self,
+        index: usize,
+        linear: Vector3<f64>,
+        angular: Vector3<f64>,
+    ) {
+        let body = &mut self.bodies[self.objects[index]];
+        body.set_linvel(v(linear.into()), true);
+        body.set_angvel(v(angular.into()), true);
+    }
+
+    /// The table's upward force on object `index` over the last step, N.
+    pub fn table_normal_force(&self, index: usize) -> f64 {
+        let centre = vec_f64(self.bodies[self.objects[index]].center_of_mass());
+        self.supports(index, &centre)
+            .iter()
+            .map(|contact| contact.normal_impulse)
+            .sum::<f64>()
+            / self.dt
+    }
+
+    /// The deepest penetration of the tool into object `index` now, m (0 when apart).
+    pub fn tool_penetration(&self, index: usize) -> f64 {
+        let mut deepest = 0.0f64;
+        for tool_collider in self.bodies[self.tool].colliders() {
+            for collider in &self.object_surfaces[index].colliders {
+                let Some(pair) = self.narrow_phase.contact_pair(*tool_collider, *collider) else {
+                    continue;
+                };
+                for manifold in pair.solver_manifolds() {
+                    for point in &manifold.points {
+                        deepest = deepest.max(-point.dist as f64);
+                    }
+                }
+            }
+        }
+        deepest
+    }
+
     /// World pose of the tool body (for traces and tests).
     pub fn tool_pose(&self) -> Isometry3<f64> {
         iso_f64(self.bodies[self.tool].position())
     }
+}
+
+/// A body's moment of inertia about the vertical through its centre of mass.
+fn yaw_inertia(body: &RigidBody) -> f64 {
+    let props = &body.mass_properties().local_mprops;
+    let frame: UnitQuaternion<f32> = (body.rotation() * props.principal_inertia_local_frame).into();
+    let principal = props.principal_inertia();
+    (0..3)
+        .map(|k| {
+            let axis = frame * Vector3::<f32>::ith(k, 1.0);
+            principal[k] as f64 * (axis.z as f64).powi(2)
+        })
+        .sum()
 }
 
 fn vec_f64(v: Vector) -> Vector3<f64> {
