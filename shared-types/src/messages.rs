@@ -748,7 +748,7 @@ impl TryFrom<u32> for EndReason {
 /// The controller's report on an action: sent when it starts and when it ends.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionStatus.v4")]
+#[type_name("pushstack.ActionStatus.v5")]
 #[describe(about = "The start or end of an action")]
 pub struct ActionStatus {
     /// `seq` of the action reported on.
@@ -772,6 +772,13 @@ pub struct ActionStatus {
     /// Distance the TCP travelled in the plane during the action, m.
     #[describe(about = "Distance travelled in the plane, m")]
     pub travelled: f64,
+    /// Times a push's torque alignment switched between resting and sliding: a measure of
+    /// chatter (tens per push are normal, thousands are not).
+    #[describe(about = "Times the alignment switched between resting and sliding")]
+    pub align_switches: u32,
+    /// Keeps the layout explicit.
+    #[describe(padding)]
+    pub reserved: u32,
     /// What exactly went wrong, for failures: ASCII, NUL-padded (e.g. the field that carried
     /// a non-finite value). Read it with [`ActionStatus::detail`].
     #[describe(about = "What exactly went wrong, for failures (may be empty)")]

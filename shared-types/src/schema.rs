@@ -420,6 +420,19 @@ pub struct Experiment {
     /// For several goal objects: how many the paper reports delivered.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub paper_delivered: Option<usize>,
+    /// For an experiment the paper ran several times: how many of its runs achieved it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper_runs: Option<PaperRuns>,
+}
+
+/// How many of the paper's runs of an experiment achieved it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperRuns {
+    /// Runs that achieved the push.
+    pub achieved: usize,
+    /// Runs in all.
+    pub of: usize,
 }
 
 fn default_task_timeout() -> f64 {
@@ -445,7 +458,12 @@ pub struct Goal {
     /// Allowed distance from the target, m.
     #[serde(default = "default_position_tolerance")]
     pub position_tolerance: f64,
-    /// Allowed |yaw change|, degrees.
+    /// Target yaw of the object in the world, degrees (absent: the yaw is not judged, only
+    /// reported as the change from the start). An object that starts turned and ends square
+    /// to the world meets a goal yaw of 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_deg: Option<f64>,
+    /// Allowed |yaw - yaw_deg|, degrees (with `yaw_deg` only).
     #[serde(default = "default_yaw_tolerance")]
     pub yaw_tolerance_deg: f64,
 }
@@ -1065,6 +1083,9 @@ fn validate_task(task: &Task) -> Result<(), Issue> {
         "goal.position_tolerance".into(),
         "m",
     )?;
+    if let Some(yaw) = g.yaw_deg {
+        check_range(yaw, -360.0, 360.0, "goal.yaw_deg".into(), "°")?;
+    }
     check_positive(
         g.yaw_tolerance_deg,
         180.0,
@@ -1101,6 +1122,16 @@ fn validate_task(task: &Task) -> Result<(), Issue> {
     )?;
     if let Some(e) = &task.experiment {
         check(!e.id.is_empty(), "experiment.id", "must not be empty")?;
+        if let Some(runs) = e.paper_runs {
+            check(
+                runs.of >= 1 && runs.achieved <= runs.of,
+                "experiment.paper_runs",
+                format!(
+                    "{} of {} runs: needs at least one run and no more achieved than run",
+                    runs.achieved, runs.of
+                ),
+            )?;
+        }
     }
     check(
         !task.actions.is_empty(),

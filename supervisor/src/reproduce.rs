@@ -83,10 +83,11 @@ impl Outcome {
         if !failure.starts_with("goal missed") {
             return Outcome::Failed { reason: failure };
         }
-        if summary.yaw_change_deg.abs() > goal.yaw_tolerance_deg {
-            return Outcome::TurnedAway {
-                yaw_deg: summary.yaw_change_deg,
-            };
+        if let Some(yaw_error) = summary
+            .yaw_error_deg
+            .filter(|e| e.abs() > goal.yaw_tolerance_deg)
+        {
+            return Outcome::TurnedAway { yaw_deg: yaw_error };
         }
         if summary.objects.len() > 1 {
             return Outcome::PartlyDelivered {
@@ -403,6 +404,7 @@ mod tests {
             paper: "p".into(),
             paper_success,
             paper_delivered,
+            paper_runs: None,
         }
     }
 

@@ -168,6 +168,7 @@ impl Sequencer {
             reason: reason_of(report).describe().to_string(),
             max_force: report.max_force,
             max_torque_z: report.max_torque_z,
+            align_switches: report.align_switches,
         }
     }
 

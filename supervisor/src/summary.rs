@@ -22,6 +22,9 @@ pub struct PhaseRecord {
     pub max_force: f64,
     /// Largest |tau_z| during the phase, N·m.
     pub max_torque_z: f64,
+    /// Times a push's alignment switched between resting and sliding.
+    #[serde(default)]
+    pub align_switches: u32,
 }
 
 /// Where one goal object ended.
@@ -35,6 +38,9 @@ pub struct ObjectResult {
     pub position_error: f64,
     /// Yaw change, degrees.
     pub yaw_change_deg: f64,
+    /// Yaw off the goal's yaw in the world, degrees (None: the goal gives no yaw).
+    #[serde(default)]
+    pub yaw_error_deg: Option<f64>,
     /// Within the position and yaw tolerances.
     pub delivered: bool,
 }
@@ -74,6 +80,12 @@ pub struct Summary {
     pub position_error: f64,
     /// Yaw change of the object, degrees.
     pub yaw_change_deg: f64,
+    /// Yaw of the (first) goal object off the goal's yaw, degrees (None: not judged).
+    #[serde(default)]
+    pub yaw_error_deg: Option<f64>,
+    /// Times the pushes' alignment switched between resting and sliding, over the run.
+    #[serde(default)]
+    pub align_switches: u32,
     /// Whether position and yaw are within the tolerances.
     pub goal_met: bool,
     /// Plant time simulated (or run), s.
@@ -111,8 +123,22 @@ fn wrap(angle: f64) -> f64 {
     }
 }
 
-/// Goal measures for one object's final pose: (position error m, yaw change deg, met).
-pub fn judge_goal(task: &ResolvedTask, object: &str, final_pose: &Pose) -> (f64, f64, bool) {
+/// How one object's final pose meets the goal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoalMeasure {
+    /// Distance from the goal position, m.
+    pub position_error: f64,
+    /// Yaw change from the start, degrees.
+    pub yaw_change_deg: f64,
+    /// Yaw off the goal's yaw in the world, degrees (None: the goal gives none).
+    pub yaw_error_deg: Option<f64>,
+    /// Within the tolerances: the position's, and the yaw's if the goal gives a yaw.
+    pub met: bool,
+}
+
+/// Goal measures for one object's final pose. The goal's yaw is a yaw in the world: an
+/// object that starts turned and ends square meets a goal yaw of 0.
+pub fn judge_goal(task: &ResolvedTask, object: &str, final_pose: &Pose) -> GoalMeasure {
     let goal = &task.task.goal;
     let initial_yaw = task
         .scene()
@@ -122,10 +148,20 @@ pub fn judge_goal(task: &ResolvedTask, object: &str, final_pose: &Pose) -> (f64,
         .map_or(0.0, |o| o.yaw_deg.to_radians());
     let dx = final_pose.position[0] - goal.position[0];
     let dy = final_pose.position[1] - goal.position[1];
-    let error = (dx * dx + dy * dy).sqrt();
-    let yaw_change = wrap(yaw_of(final_pose) - initial_yaw).to_degrees();
-    let met = error <= goal.position_tolerance && yaw_change.abs() <= goal.yaw_tolerance_deg;
-    (error, yaw_change, met)
+    let position_error = (dx * dx + dy * dy).sqrt();
+    let yaw = yaw_of(final_pose);
+    let yaw_change_deg = wrap(yaw - initial_yaw).to_degrees();
+    let yaw_error_deg = goal
+        .yaw_deg
+        .map(|target| wrap(yaw - target.to_radians()).to_degrees());
+    let met = position_error <= goal.position_tolerance
+        && yaw_error_deg.is_none_or(|e| e.abs() <= goal.yaw_tolerance_deg);
+    GoalMeasure {
+        position_error,
+        yaw_change_deg,
+        yaw_error_deg,
+        met,
+    }
 }
 
 /// Judge every goal object on the ground truth (the scene's objects in order).
@@ -140,13 +176,14 @@ pub fn judge_objects(task: &ResolvedTask, truth: &ObjectPoses) -> Vec<ObjectResu
                 return None;
             }
             let pose = truth.poses[index];
-            let (position_error, yaw_change_deg, delivered) = judge_goal(task, name, &pose);
+            let measure = judge_goal(task, name, &pose);
             Some(ObjectResult {
                 name: name.to_string(),
                 position: [pose.position[0], pose.position[1]],
-                position_error,
-                yaw_change_deg,
-                delivered,
+                position_error: measure.position_error,
+                yaw_change_deg: measure.yaw_change_deg,
+                yaw_error_deg: measure.yaw_error_deg,
+                delivered: measure.met,
             })
         })
         .collect()
@@ -185,9 +222,14 @@ pub fn judge(task: &ResolvedTask, run: RunRecord) -> Summary {
     let delivered = objects.iter().filter(|o| o.delivered).count();
     let required = task.task.goal.required();
     let goal_met = !objects.is_empty() && delivered >= required;
-    let (position_error, yaw_change_deg, object_position) = match objects.first() {
-        Some(first) => (first.position_error, first.yaw_change_deg, first.position),
-        None => (f64::NAN, f64::NAN, [f64::NAN; 2]),
+    let (position_error, yaw_change_deg, yaw_error_deg, object_position) = match objects.first() {
+        Some(first) => (
+            first.position_error,
+            first.yaw_change_deg,
+            first.yaw_error_deg,
+            first.position,
+        ),
+        None => (f64::NAN, f64::NAN, None, [f64::NAN; 2]),
     };
     let failure = match run.failure {
         None if run.judge_goal && !goal_met => Some(goal_missed(task, &objects, delivered)),
@@ -213,6 +255,7 @@ pub fn judge(task: &ResolvedTask, run: RunRecord) -> Summary {
             .iter()
             .map(|p| p.max_torque_z)
             .fold(0.0, f64::max),
+        align_switches: run.phases.iter().map(|p| p.align_switches).sum(),
         contact_lost_s,
         phases: run.phases,
         objects,
@@ -222,6 +265,7 @@ pub fn judge(task: &ResolvedTask, run: RunRecord) -> Summary {
         goal_position: task.task.goal.position,
         position_error,
         yaw_change_deg,
+        yaw_error_deg,
         goal_met,
         simulated_s,
         wall_s: run.wall_s,
@@ -244,13 +288,23 @@ fn goal_missed(task: &ResolvedTask, objects: &[ObjectResult], delivered: usize) 
     let goal = &task.task.goal;
     match objects {
         [] => "no ground truth received from the plant".to_string(),
-        [only] => format!(
-            "goal missed: {:.1} mm from the goal (tolerance {:.1}), yaw changed {:.2}° (tolerance {:.1})",
-            only.position_error * 1000.0,
-            goal.position_tolerance * 1000.0,
-            only.yaw_change_deg,
-            goal.yaw_tolerance_deg
-        ),
+        [only] => match only.yaw_error_deg {
+            Some(yaw_error) => format!(
+                "goal missed: {:.1} mm from the goal (tolerance {:.1}), yaw {:.2}° off the goal's \
+                 (tolerance {:.1})",
+                only.position_error * 1000.0,
+                goal.position_tolerance * 1000.0,
+                yaw_error,
+                goal.yaw_tolerance_deg
+            ),
+            None => format!(
+                "goal missed: {:.1} mm from the goal (tolerance {:.1}), yaw changed {:.2}° (not \
+                 judged)",
+                only.position_error * 1000.0,
+                goal.position_tolerance * 1000.0,
+                only.yaw_change_deg,
+            ),
+        },
         _ => format!(
             "goal missed: {delivered} of {} objects delivered, {} needed",
             objects.len(),
@@ -278,7 +332,25 @@ impl std::fmt::Display for Summary {
             self.goal_position[1],
             self.position_error * 1000.0
         )?;
-        writeln!(f, "  yaw change:      {:.2}°", self.yaw_change_deg)?;
+        match self.yaw_error_deg {
+            Some(error) => writeln!(
+                f,
+                "  yaw:             changed {:.2}°, {:.2}° off the goal's",
+                self.yaw_change_deg, error
+            )?,
+            None => writeln!(
+                f,
+                "  yaw change:      {:.2}° (not judged)",
+                self.yaw_change_deg
+            )?,
+        }
+        if self.align_switches > 0 {
+            writeln!(
+                f,
+                "  alignment:       {} switches between resting and sliding",
+                self.align_switches
+            )?;
+        }
         if self.objects.len() > 1 {
             writeln!(
                 f,
@@ -336,12 +408,29 @@ mod tests {
     #[test]
     fn goal_is_judged_on_distance_and_yaw() {
         let task = default_task();
-        let (e, yaw, met) = judge_goal(&task, "block", &pose(0.0, 0.3, 0.0));
-        assert!(e < 1e-12 && yaw.abs() < 1e-9 && met);
-        let (e, _, met) = judge_goal(&task, "block", &pose(0.0, 0.27, 0.0));
-        assert!((e - 0.03).abs() < 1e-9 && !met);
-        let (_, yaw, met) = judge_goal(&task, "block", &pose(0.0, 0.3, -7.0));
-        assert!((yaw + 7.0).abs() < 1e-9 && !met);
+        let m = judge_goal(&task, "block", &pose(0.0, 0.3, 0.0));
+        assert!(m.position_error < 1e-12 && m.yaw_change_deg.abs() < 1e-9 && m.met);
+        let m = judge_goal(&task, "block", &pose(0.0, 0.27, 0.0));
+        assert!((m.position_error - 0.03).abs() < 1e-9 && !m.met);
+        let m = judge_goal(&task, "block", &pose(0.0, 0.3, -7.0));
+        assert!((m.yaw_change_deg + 7.0).abs() < 1e-9 && !m.met);
+    }
+
+    #[test]
+    fn the_goal_yaw_is_a_yaw_in_the_world() {
+        // The block starts turned 5° and ends square, 4 mm from the goal: delivered.
+        let mut task = default_task();
+        task.task.scene.as_mut().unwrap().objects[0].yaw_deg = 5.0;
+        let m = judge_goal(&task, "block", &pose(0.004, 0.3, 0.0));
+        assert!((m.yaw_change_deg + 5.0).abs() < 1e-9, "{m:?}");
+        assert!(m.yaw_error_deg.unwrap().abs() < 1e-9 && m.met, "{m:?}");
+        // Kept at its 5° start it is 5° off a square goal, within 5°; at 8° it is not.
+        assert!(judge_goal(&task, "block", &pose(0.0, 0.3, 5.0)).met);
+        assert!(!judge_goal(&task, "block", &pose(0.0, 0.3, 8.0)).met);
+        // A goal without a yaw judges the position only and reports the change.
+        task.task.goal.yaw_deg = None;
+        let m = judge_goal(&task, "block", &pose(0.0, 0.3, 40.0));
+        assert!(m.met && m.yaw_error_deg.is_none() && (m.yaw_change_deg - 35.0).abs() < 1e-9);
     }
 
     fn truth(x: f64, y: f64, yaw_deg: f64) -> ObjectPoses {
@@ -362,6 +451,7 @@ mod tests {
             reason: reason.describe().into(),
             max_force,
             max_torque_z: max_force / 100.0,
+            align_switches: 7,
         };
         RunRecord {
             instance: "i".into(),
@@ -399,6 +489,7 @@ mod tests {
         assert_eq!((summary.simulated_s, summary.speed_ratio), (5.0, 2.5));
         assert_eq!((summary.cycles, summary.missed_commands), (5000, 2));
         assert_eq!(summary.clock, "lockstep");
+        assert_eq!(summary.align_switches, 21);
     }
 
     #[test]

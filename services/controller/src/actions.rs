@@ -10,7 +10,10 @@ use shared_types::{
 };
 
 use crate::filter::WrenchFilter;
-use crate::laws::{admittance, alignment, oscillation, regulated_push_speed, yaw_feedback};
+use crate::laws::{
+    admittance, alignment, alignment_engaged, loss_threshold, oscillation, regulated_push_speed,
+    touching_speed_limit, yaw_feedback, FreeMotion,
+};
 
 /// What one action does with one state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,6 +58,33 @@ pub const CONTACT_CONFIRM: u32 = 3;
 /// for a light object's 0.2 N at once. Ramped, the inertial force stays near 0.03 N.
 pub const TRANSLATE_RAMP_S: f64 = 0.5;
 
+/// How long a translate, once at speed, measures the free-motion force before it judges
+/// contact by the rise over it, s. At 3 cm/s that is 6 mm of travel, well within the approach
+/// a task gives; a contact within it is still caught by the translate's absolute
+/// `contact_force`.
+pub const FREE_MOTION_WINDOW_S: f64 = 0.2;
+
+/// How far the tool must advance, with the object's force below the loss threshold for the
+/// push's `lost_time`, before the contact counts as lost, m. A lost object lets the tool run
+/// on freely; a force that only faded while the push was held (by the regulation, or by an
+/// object that bounced ahead after the impact) does not, and is not a loss.
+pub const LOST_ADVANCE: f64 = 0.01;
+
+/// A push whose force has faded below this multiple of the loss threshold may advance at
+/// [`TOUCH_SPEED_SHARE`] of its speed whatever the regulation says, to touch the object
+/// again.
+pub const TOUCH_FORCE_FACTOR: f64 = 2.0;
+
+/// Share of a push's `max_speed` at which it closes in on an object it no longer presses.
+pub const TOUCH_SPEED_SHARE: f64 = 0.25;
+
+/// Cut-off of the low-pass on the wrench from which a push judges the contact's lever arm for
+/// the alignment gate and the speed regulation, Hz. The force of a light object's contact
+/// bounces between pushes (a 0.3 kg block: -3 N to +1 N from one 10 ms to the next), and a
+/// lever taken sample by sample switched the gate a thousand times in one push; the law itself
+/// still acts on the torque as measured.
+pub const LEVER_FILTER_HZ: f64 = 2.0;
+
 /// Smallest contact force the lever arm `tau_z / F_y` is divided by, N: without contact the
 /// ratio means nothing, and must not become infinite.
 const LEVER_FORCE_FLOOR: f64 = 0.1;
@@ -71,11 +101,24 @@ struct Window {
 pub struct ActionRunner {
     order: ActionOrder,
     start: Option<Start>,
-    lost_since_ns: Option<u64>,
     confirmed: u32,
     window: Option<Window>,
     calibration: Option<[f64; 6]>,
     filter: WrenchFilter,
+    /// The slow wrench the contact's lever arm is judged from ([`LEVER_FILTER_HZ`]).
+    lever_filter: WrenchFilter,
+    /// The free-motion force known when the action started (measured by an earlier
+    /// translate), against which a push judges loss.
+    free: Option<FreeMotion>,
+    /// A translate's samples of the free-motion force, then what they showed.
+    free_samples: Vec<f64>,
+    measured_free: Option<FreeMotion>,
+    /// Whether the push's alignment acted on the previous state, and how often that changed.
+    aligning: bool,
+    align_switches: u32,
+    /// Since when (stamp, advance along the push) the push has felt less than the loss
+    /// threshold.
+    low_since: Option<(u64, f64)>,
     max_force: f64,
     max_torque_z: f64,
     travelled: f64,
@@ -123,15 +166,32 @@ impl ActionRunner {
         Self {
             order,
             start: None,
-            lost_since_ns: None,
             confirmed: 0,
             window: (calibration_time(&order.action) > 0.0).then(Window::default),
             calibration: None,
             filter: WrenchFilter::new(order.wrench_filter_hz),
+            lever_filter: WrenchFilter::new(LEVER_FILTER_HZ),
+            free: None,
+            free_samples: Vec::new(),
+            measured_free: None,
+            aligning: false,
+            align_switches: 0,
+            low_since: None,
             max_force: 0.0,
             max_torque_z: 0.0,
             travelled: 0.0,
         }
+    }
+
+    /// The action, knowing the free-motion force an earlier translate measured (if any).
+    pub fn with_free_motion(mut self, free: Option<FreeMotion>) -> Self {
+        self.free = free;
+        self
+    }
+
+    /// The free-motion force this translate measured, once (for the actions after it).
+    pub fn take_free_motion(&mut self) -> Option<FreeMotion> {
+        self.measured_free.take()
     }
 
     /// The sensor offsets measured by this action's calibration, once (to be subtracted from
@@ -208,13 +268,16 @@ impl ActionRunner {
             max_force: self.max_force,
             max_torque_z: self.max_torque_z,
             travelled: self.travelled,
+            align_switches: self.align_switches,
             detail: [0; 32],
+            ..Default::default()
         }
     }
 
     /// The twist for this (validated) state, or the end of the action.
     pub fn step(&mut self, state: &RobotState) -> Step {
         let state = &self.filter.apply(state);
+        let slow = self.lever_filter.apply(state).wrench;
         let rotation = orientation(state);
         let position = Vector3::from(state.tcp_pose.position);
         let start = *self.start.get_or_insert_with(|| {
@@ -255,10 +318,12 @@ impl ActionRunner {
                 twist.linear[2] = -r.speed;
             }
             ActionSpec::Translate(t) => {
-                if self.confirm(-force.y >= t.contact_force) {
+                let moving_for = elapsed - t.calibrate.max(0.0);
+                let resisting = -force.y;
+                let felt = self.free_motion_shows_contact(resisting, moving_for);
+                if self.confirm(resisting >= t.contact_force || felt) {
                     return Step::End(ActionOutcome::Done, EndReason::ObjectContact);
                 }
-                let moving_for = elapsed - t.calibrate.max(0.0);
                 twist.linear[1] = t.speed * (moving_for / TRANSLATE_RAMP_S).clamp(0.0, 1.0);
                 twist.linear[2] = admittance(force.z, t.support_force, t.support_damping, t.speed);
             }
@@ -266,10 +331,32 @@ impl ActionRunner {
                 if moved.dot(&start.push_direction) >= p.distance {
                     return Step::End(ActionOutcome::Done, EndReason::DistanceReached);
                 }
-                if self.contact_lost(&p, state.stamp_ns, &force) {
+                // A push feels the object against its face; a drag feels it under the tool,
+                // where the free motion along the push axis says nothing.
+                let (contact, threshold) = match p.mode {
+                    PushMode::Push => (-force.y, loss_threshold(p.lost_force, self.free)),
+                    PushMode::Drag => (force.z, p.lost_force),
+                };
+                let advanced = moved.dot(&start.push_direction);
+                if self.contact_lost(&p, state.stamp_ns, contact, threshold, advanced) {
                     return Step::End(ActionOutcome::Failed, EndReason::ContactLost);
                 }
-                twist = push_twist(&p, &force, torque_z, elapsed);
+                let was_aligning = self.aligning;
+                let levers = Levers {
+                    now: contact_lever(torque_z, -force.y, threshold),
+                    slow: contact_lever(slow.torque[2], -slow.force[1], threshold),
+                    slow_force: -slow.force[1],
+                };
+                twist = push_twist(
+                    &p,
+                    &force,
+                    torque_z,
+                    levers,
+                    elapsed,
+                    threshold,
+                    &mut self.aligning,
+                );
+                self.align_switches += u32::from(self.aligning != was_aligning);
             }
             ActionSpec::Raise(r) => {
                 if position.z - start.position.z >= r.height {
@@ -301,19 +388,41 @@ impl ActionRunner {
         Step::Move(twist)
     }
 
-    /// Whether object contact has stayed below the push's `lost_force` for its `lost_time`.
-    fn contact_lost(&mut self, p: &PushParams, stamp_ns: u64, force: &Vector3<f64>) -> bool {
-        // A push feels the object against its face; a drag feels it under the tool.
-        let contact = match p.mode {
-            PushMode::Push => -force.y,
-            PushMode::Drag => force.z,
-        };
-        // lost_force 0: the objects are too light to be felt, so loss is not judged.
-        if p.lost_force > 0.0 && contact < p.lost_force {
-            let since = *self.lost_since_ns.get_or_insert(stamp_ns);
-            (stamp_ns - since) as f64 * 1e-9 >= p.lost_time
+    /// A translate at speed: collect the free-motion force for [`FREE_MOTION_WINDOW_S`],
+    /// then tell whether `resisting` rises over it by what counts as contact. False while
+    /// ramping up and measuring.
+    fn free_motion_shows_contact(&mut self, resisting: f64, moving_for: f64) -> bool {
+        if moving_for < TRANSLATE_RAMP_S {
+            return false;
+        }
+        if moving_for < TRANSLATE_RAMP_S + FREE_MOTION_WINDOW_S {
+            self.free_samples.push(resisting);
+            return false;
+        }
+        if self.free.is_none() {
+            self.free = FreeMotion::of(&self.free_samples);
+            self.measured_free = self.free;
+        }
+        self.free.is_some_and(|free| free.shows_contact(resisting))
+    }
+
+    /// Whether object contact has stayed below `threshold` for the push's `lost_time` while
+    /// the tool advanced at least [`LOST_ADVANCE`] (`advanced`: along the push direction since
+    /// the push began, m). Threshold 0: the objects are too light to be felt, so loss is not
+    /// judged.
+    fn contact_lost(
+        &mut self,
+        p: &PushParams,
+        stamp_ns: u64,
+        contact: f64,
+        threshold: f64,
+        advanced: f64,
+    ) -> bool {
+        if threshold > 0.0 && contact < threshold {
+            let (since, from) = *self.low_since.get_or_insert((stamp_ns, advanced));
+            (stamp_ns - since) as f64 * 1e-9 >= p.lost_time && advanced - from >= LOST_ADVANCE
         } else {
-            self.lost_since_ns = None;
+            self.low_since = None;
             false
         }
     }
@@ -328,25 +437,73 @@ fn calibration_time(action: &ActionSpec) -> f64 {
     }
 }
 
-/// The twist of a push (or drag) in contact, `elapsed` s after it started.
-fn push_twist(p: &PushParams, force: &Vector3<f64>, torque_z: f64, elapsed: f64) -> Twist {
+/// The contact's lever arm about the tool centre, `tau_z / F_y`, m: what the torque says about
+/// the offset, independent of how hard the object resists. The force is taken as at least
+/// `loss` (and [`LEVER_FORCE_FLOOR`]): without contact the ratio means nothing.
+fn contact_lever(torque_z: f64, resisting: f64, loss: f64) -> f64 {
+    torque_z / resisting.max(loss).max(LEVER_FORCE_FLOOR)
+}
+
+/// The contact's lever arm as measured now, for the speed regulation (which must stop the push
+/// at once when the contact moves off-centre), and as low-passed, for the alignment gate
+/// (which must not follow every bounce of a light object).
+#[derive(Debug, Clone, Copy)]
+struct Levers {
+    now: f64,
+    slow: f64,
+    /// The low-passed resisting force the slow lever was taken with, N.
+    slow_force: f64,
+}
+
+/// The twist of a push (or drag) in contact, `elapsed` s after it started. `levers` are the
+/// contact's lever arm (see [`contact_lever`]), `loss` the force below which the object counts
+/// as gone; `aligning` is the alignment gate's state, updated.
+fn push_twist(
+    p: &PushParams,
+    force: &Vector3<f64>,
+    torque_z: f64,
+    levers: Levers,
+    elapsed: f64,
+    loss: f64,
+    aligning: &mut bool,
+) -> Twist {
     let mut twist = Twist::default();
     match p.mode {
         PushMode::Drag => twist.linear[1] = p.max_speed,
         PushMode::Push => {
-            // The contact's lever arm about the tool centre, |tau_z / F_y|: what the torque
-            // says about the offset, independent of how hard the object resists.
-            let lever = torque_z / (-force.y).max(p.lost_force).max(LEVER_FORCE_FLOOR);
-            let speed_limit = if p.align {
-                regulated_push_speed(p.max_speed, lever, p.regulation_lever)
+            let resisting = -force.y;
+            let regulated = if p.align {
+                regulated_push_speed(
+                    p.max_speed,
+                    levers.now.abs().max(levers.slow.abs()),
+                    p.regulation_lever,
+                )
             } else {
                 p.max_speed
             };
-            twist.linear[1] = admittance(force.y, -p.push_force, p.push_damping, speed_limit);
+            let touch_force = TOUCH_FORCE_FACTOR * loss;
             if p.align {
-                let band = p.align_deadband * (-force.y).max(0.0);
-                twist.linear[0] = alignment(torque_z, p.align_gain, band, p.align_speed_limit);
+                // An object no longer pressed tells nothing about the offset: the alignment
+                // rests until the push has closed in again.
+                *aligning = levers.slow_force >= touch_force
+                    && alignment_engaged(*aligning, levers.slow, p.align_deadband);
+                twist.linear[0] = alignment(torque_z, p.align_gain, *aligning, p.align_speed_limit);
             }
+            // While the tool slides across the object's face the push goes on slowly: fast,
+            // it carries a light object along sideways (a sliding object has no friction left
+            // against sideways forces); stopped, a wide face's pressure has no defined centre
+            // and the torque no longer tells the offset.
+            let limit = if *aligning {
+                regulated.min(TOUCH_SPEED_SHARE * p.max_speed)
+            } else {
+                touching_speed_limit(
+                    regulated,
+                    resisting,
+                    touch_force,
+                    TOUCH_SPEED_SHARE * p.max_speed,
+                )
+            };
+            twist.linear[1] = admittance(force.y, -p.push_force, p.push_damping, limit);
         }
     }
     twist.angular[2] = match p.yaw {
@@ -513,6 +670,40 @@ mod tests {
     }
 
     #[test]
+    fn translate_feels_a_light_object_by_the_rise_over_free_motion() {
+        // The tool rubs on the support with 0.2 N and a little noise; a light block adds
+        // 0.5 N, far below contact_force (2 N).
+        let mut r = runner(ActionSpec::Translate(translate()));
+        let free = |ms: u64| -0.2 - 0.01 * (ms % 3) as f64;
+        let mut ms = 0;
+        while ms < 900 {
+            let step = r.step(&state(ms, [0.0; 3], [0.0, free(ms), 2.0], 0.0));
+            assert!(matches!(step, Step::Move(_)), "{ms} ms: {step:?}");
+            ms += 1;
+        }
+        let measured = r.take_free_motion().expect("free motion measured");
+        assert!((measured.mean - 0.21).abs() < 1e-3, "{measured:?}");
+        assert!(r.take_free_motion().is_none(), "taken once");
+        let ended = (ms..ms + 10).find(|ms| {
+            matches!(
+                r.step(&state(*ms, [0.0; 3], [0.0, -0.7, 2.0], 0.0)),
+                Step::End(ActionOutcome::Done, EndReason::ObjectContact)
+            )
+        });
+        assert_eq!(ended, Some(ms + 2), "three states in a row");
+    }
+
+    #[test]
+    fn translate_takes_no_ramp_or_free_motion_sample_for_contact() {
+        // During the ramp and the free-motion window only contact_force counts.
+        let mut r = runner(ActionSpec::Translate(translate()));
+        for ms in 0..700 {
+            let step = r.step(&state(ms, [0.0; 3], [0.0, -1.5, 2.0], 0.0));
+            assert!(matches!(step, Step::Move(_)), "{ms} ms: {step:?}");
+        }
+    }
+
+    #[test]
     fn push_aligns_only_when_asked_and_ends_at_distance() {
         let mut aligned = runner(ActionSpec::Push(PushParams {
             align: true,
@@ -528,7 +719,14 @@ mod tests {
         };
         assert!(a.linear[0] > 0.0);
         assert_eq!(b.linear[0], 0.0);
-        assert!((a.linear[1] - 0.02).abs() < 1e-12, "{:?}", a.linear);
+        // Sliding across the face, the push goes on at the touch speed at most; the blind
+        // push at its full speed.
+        assert!(
+            (a.linear[1] - TOUCH_SPEED_SHARE * 0.02).abs() < 1e-12,
+            "{:?}",
+            a.linear
+        );
+        assert!((b.linear[1] - 0.02).abs() < 1e-12, "{:?}", b.linear);
         assert_eq!(
             aligned.step(&state(1, [0.0, 0.1, 0.0], [0.0, -10.0, 2.0], 0.0)),
             Step::End(ActionOutcome::Done, EndReason::DistanceReached)
@@ -563,21 +761,100 @@ mod tests {
     }
 
     #[test]
-    fn push_fails_when_contact_stays_lost() {
+    fn push_fails_when_contact_stays_lost_while_the_tool_runs_on() {
         let mut r = runner(ActionSpec::Push(push()));
         r.step(&state(0, [0.0; 3], [0.0, -10.0, 2.0], 0.0));
+        // Nothing felt from 100 ms on, while the tool advances 2 cm/s.
+        let ahead = |ms: u64| [0.0, 0.02 * (ms as f64 - 100.0) * 1e-3, 0.0];
         assert!(matches!(
-            r.step(&state(100, [0.0; 3], [0.0, -0.2, 2.0], 0.0)),
+            r.step(&state(100, ahead(100), [0.0, -0.2, 2.0], 0.0)),
             Step::Move(_)
         ));
         assert!(matches!(
-            r.step(&state(500, [0.0; 3], [0.0, -0.2, 2.0], 0.0)),
+            r.step(&state(500, ahead(500), [0.0, -0.2, 2.0], 0.0)),
             Step::Move(_)
         ));
+        // Past lost_time (0.5 s) and 1.2 cm on.
         assert_eq!(
-            r.step(&state(600, [0.0; 3], [0.0, -0.2, 2.0], 0.0)),
+            r.step(&state(700, ahead(700), [0.0, -0.2, 2.0], 0.0)),
             Step::End(ActionOutcome::Failed, EndReason::ContactLost)
         );
+    }
+
+    #[test]
+    fn a_faded_force_while_the_push_is_held_is_no_loss_and_the_tool_closes_in() {
+        // Far off-centre (lever 4 cm, regulation stops the push at 2 cm) the force has faded
+        // to 0.3 N after the impact (the lever is then judged over the 1 N threshold: 3 cm);
+        // the tool stands still.
+        let mut r = runner(ActionSpec::Push(PushParams {
+            align: true,
+            regulation_lever: 0.02,
+            align_deadband: 0.01,
+            ..push()
+        }));
+        r.step(&state(0, [0.0; 3], [0.0, -8.0, 2.0], -0.32));
+        for ms in (100..=5000).step_by(100) {
+            let step = r.step(&state(ms, [0.0; 3], [0.0, -0.3, 2.0], -0.03));
+            let Step::Move(t) = step else {
+                panic!("{ms} ms: {step:?}")
+            };
+            if ms < 500 {
+                // The slow force that the alignment gate reads still shows the impact.
+                continue;
+            }
+            // Regulation alone would hold the push; the touch speed brings it back.
+            assert!(
+                (t.linear[1] - TOUCH_SPEED_SHARE * 0.02).abs() < 1e-12,
+                "{:?}",
+                t.linear
+            );
+        }
+        // Pressed again (2.5 N, over twice the 1 N threshold), the regulation holds it.
+        let Step::Move(t) = r.step(&state(5100, [0.0; 3], [0.0, -2.5, 2.0], -0.1)) else {
+            panic!()
+        };
+        assert_eq!(t.linear[1], 0.0);
+    }
+
+    #[test]
+    fn a_light_object_below_lost_force_stays_felt_against_the_free_motion() {
+        let free = FreeMotion {
+            mean: 0.2,
+            sigma: 0.01,
+        };
+        let light = |free| {
+            let mut r = runner(ActionSpec::Push(push())).with_free_motion(free);
+            // A 0.3 kg block resists 0.6 N as the tool pushes it along at 2 cm/s.
+            (0..=2000)
+                .step_by(10)
+                .map(|ms| {
+                    let y = 0.02 * ms as f64 * 1e-3;
+                    r.step(&state(ms, [0.0, y, 0.0], [0.0, -0.6, 2.0], 0.0))
+                })
+                .find(|s| matches!(s, Step::End(..)))
+        };
+        assert_eq!(light(Some(free)), None);
+        // Without the baseline lost_force (1 N) is all there is.
+        assert_eq!(
+            light(None),
+            Some(Step::End(ActionOutcome::Failed, EndReason::ContactLost))
+        );
+    }
+
+    #[test]
+    fn the_alignment_switches_are_counted_and_reported() {
+        let mut r = runner(ActionSpec::Push(PushParams {
+            align: true,
+            align_deadband: 0.01,
+            ..push()
+        }));
+        // Lever 2 cm: engage; 0.8 cm: still sliding; 0.1 cm: rest; 2 cm again: engage. Two
+        // seconds apart, so that the lever's low-pass has followed.
+        for (ms, tau) in [(0, -0.2), (2000, -0.08), (4000, -0.01), (6000, -0.2)] {
+            r.step(&state(ms, [0.0; 3], [0.0, -10.0, 2.0], tau));
+        }
+        let report = r.report(3, ActionOutcome::Done, EndReason::DistanceReached);
+        assert_eq!(report.align_switches, 3);
     }
 
     #[test]
@@ -616,10 +893,11 @@ mod tests {
         };
         assert_eq!(t.linear[1], 0.02);
         assert!(t.linear[2] < 0.0);
-        // Nothing under the tool for longer than lost_time: the point slipped off.
+        // Nothing under the tool for longer than lost_time while it advanced: the point
+        // slipped off.
         r.step(&state(1, [0.0; 3], [0.0, 0.0, 0.0], 0.0));
         assert_eq!(
-            r.step(&state(700, [0.0; 3], [0.0, 0.0, 0.0], 0.0)),
+            r.step(&state(700, [0.0, 0.014, 0.0], [0.0, 0.0, 0.0], 0.0)),
             Step::End(ActionOutcome::Failed, EndReason::ContactLost)
         );
     }

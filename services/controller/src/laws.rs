@@ -12,20 +12,40 @@ pub fn admittance(force: f64, force_ref: f64, damping: f64, limit: f64) -> f64 {
     ((force - force_ref) / damping).clamp(-limit, limit)
 }
 
-/// Torque-based alignment, the paper's eq. 4: `v_along = -k tau_z`, limited to `±limit`.
+/// Torque-based alignment, the paper's eq. 4: `v_along = -k tau_z`, limited to `±limit`,
+/// while `engaged` (see [`alignment_engaged`]); nothing otherwise.
 /// It slides the tool along the face toward the point where the torque vanishes, i.e. until
 /// the contact is centred on the tool.
 ///
-/// Torques within `±deadband` command nothing. The band is a gate, not a shift: outside it the
-/// law is the paper's, so the tool never creeps along the face slowly. A slow creep is what
-/// drags a sliding object sideways with the tool (friction holds them together below the
-/// sliding threshold), while a decisive slide moves the tool relative to the object.
-pub fn alignment(torque_z: f64, gain: f64, deadband: f64, limit: f64) -> f64 {
-    if torque_z.abs() <= deadband {
-        0.0
-    } else {
+/// The gate is not a shift: while engaged the law is the paper's, so the tool never creeps
+/// along the face slowly. A slow creep is what drags a sliding object sideways with the tool
+/// (friction holds them together below the sliding threshold), while a decisive slide moves the
+/// tool relative to the object.
+pub fn alignment(torque_z: f64, gain: f64, engaged: bool, limit: f64) -> f64 {
+    if engaged {
         (-gain * torque_z).clamp(-limit, limit)
+    } else {
+        0.0
     }
+}
+
+/// Share of the alignment deadband at which an engaged alignment lets go: it engages when the
+/// contact's lever arm leaves the band and rests again only once the lever is back within this
+/// share of it. A single threshold switched the alignment on and off at its edge from one
+/// cycle to the next (hundreds to thousands of times per push) as the noisy torque crossed it.
+pub const ALIGN_RELEASE_SHARE: f64 = 0.25;
+
+/// The alignment's gate with hysteresis: whether it acts for a contact lever arm `lever`
+/// (`tau_z / F`, m), given whether it acted on the previous state. It engages beyond
+/// `deadband` and releases within `ALIGN_RELEASE_SHARE * deadband`, so one excursion of the
+/// contact gives one decisive slide rather than a chatter at the band's edge.
+pub fn alignment_engaged(was_engaged: bool, lever: f64, deadband: f64) -> bool {
+    let threshold = if was_engaged {
+        deadband * ALIGN_RELEASE_SHARE
+    } else {
+        deadband
+    };
+    lever.abs() > threshold
 }
 
 /// Push-speed regulation during alignment (paper, sec. 2.3): the push speed limit is highest
@@ -42,6 +62,75 @@ pub fn regulated_push_speed(max_speed: f64, lever: f64, lever_stop: f64) -> f64 
         max_speed * (1.0 - lever.abs() / lever_stop).max(0.0)
     } else {
         max_speed
+    }
+}
+
+/// The push speed limit that keeps the object touched: below `touch_force` the limit is at
+/// least `touch_speed`, so that the tool closes in again when the regulation (or anything else)
+/// has brought the push to rest and the object has slid off the face's pressure. Without it a
+/// push held by the regulation cannot re-establish its force reference: the admittance may not
+/// advance, the force settles near zero while the tool still touches the object, and the push
+/// reads as a lost contact. At or above `touch_force` the limit is `limit` unchanged.
+pub fn touching_speed_limit(limit: f64, contact: f64, touch_force: f64, touch_speed: f64) -> f64 {
+    if contact < touch_force {
+        limit.max(touch_speed)
+    } else {
+        limit
+    }
+}
+
+/// Statistics of the push-axis force in free motion, the baseline against which contact and
+/// its loss are judged: what the pusher feels with nothing in front of it (its own rubbing on
+/// the support, its inertia, the sensor's noise), N.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FreeMotion {
+    /// Mean of the resisting force `-F_y`, N.
+    pub mean: f64,
+    /// Its standard deviation, N.
+    pub sigma: f64,
+}
+
+/// Standard deviations of the free-motion force a rise must exceed to count as contact: six
+/// leave about one false contact in a billion samples of Gaussian noise.
+pub const CONTACT_SIGMAS: f64 = 6.0;
+
+/// Smallest rise over the free-motion mean that counts as contact, N: the filtered noise of an
+/// ideal sensor is zero, and a rise of nothing must not count.
+pub const CONTACT_RISE_FLOOR: f64 = 0.1;
+
+impl FreeMotion {
+    /// Mean and standard deviation of `samples` (None without any).
+    pub fn of(samples: &[f64]) -> Option<Self> {
+        if samples.is_empty() {
+            return None;
+        }
+        let n = samples.len() as f64;
+        let mean = samples.iter().sum::<f64>() / n;
+        let variance = samples.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        Some(Self {
+            mean,
+            sigma: variance.sqrt(),
+        })
+    }
+
+    /// The rise over the mean that counts as meeting something, N.
+    pub fn contact_rise(&self) -> f64 {
+        (CONTACT_SIGMAS * self.sigma).max(CONTACT_RISE_FLOOR)
+    }
+
+    /// Whether a resisting force `-F_y` shows something in front of the pusher.
+    pub fn shows_contact(&self, resisting: f64) -> bool {
+        resisting - self.mean >= self.contact_rise()
+    }
+}
+
+/// The resisting force below which object contact counts as gone: the task's `lost_force`,
+/// lowered to where the free-motion baseline says a touch begins, so that an object lighter
+/// than `lost_force` is still felt as present. `lost_force` 0 stays 0 (loss not judged).
+pub fn loss_threshold(lost_force: f64, free: Option<FreeMotion>) -> f64 {
+    match free {
+        Some(free) if lost_force > 0.0 => lost_force.min(free.mean + free.contact_rise()),
+        _ => lost_force,
     }
 }
 
@@ -94,19 +183,52 @@ mod tests {
         // and the tool must move +x.
         let x_c = 0.05;
         let f_y = -10.0;
-        assert!(alignment(x_c * f_y, 0.2, 0.0, 1.0) > 0.0);
+        assert!(alignment(x_c * f_y, 0.2, true, 1.0) > 0.0);
         // Mirror image.
-        assert!(alignment(-x_c * f_y, 0.2, 0.0, 1.0) < 0.0);
-        assert_eq!(alignment(0.0, 0.2, 0.0, 1.0), 0.0);
-        assert_eq!(alignment(-100.0, 0.2, 0.0, 0.05), 0.05);
+        assert!(alignment(-x_c * f_y, 0.2, true, 1.0) < 0.0);
+        assert_eq!(alignment(0.0, 0.2, true, 1.0), 0.0);
+        assert_eq!(alignment(-100.0, 0.2, true, 0.05), 0.05);
+        assert!((alignment(0.03, 0.5, true, 1.0) + 0.015).abs() < 1e-12);
+        assert_eq!(alignment(0.03, 0.5, false, 1.0), 0.0);
     }
 
     #[test]
-    fn alignment_rests_inside_the_deadband_and_follows_the_law_outside() {
-        assert_eq!(alignment(0.009, 0.5, 0.01, 1.0), 0.0);
-        assert_eq!(alignment(-0.01, 0.5, 0.01, 1.0), 0.0);
-        assert!((alignment(0.03, 0.5, 0.01, 1.0) + 0.015).abs() < 1e-12);
-        assert!((alignment(-0.03, 0.5, 0.01, 1.0) - 0.015).abs() < 1e-12);
+    fn the_alignment_gate_engages_outside_the_band_and_releases_well_inside_it() {
+        let band = 0.01;
+        assert!(!alignment_engaged(false, 0.009, band));
+        assert!(alignment_engaged(false, -0.011, band));
+        // Engaged, it keeps sliding through the band until a quarter of it.
+        assert!(alignment_engaged(true, 0.009, band));
+        assert!(alignment_engaged(true, -0.003, band));
+        assert!(!alignment_engaged(true, 0.002, band));
+        // Released, a lever back at the same value does not engage it again.
+        assert!(!alignment_engaged(false, 0.003, band));
+    }
+
+    #[test]
+    fn a_noisy_lever_at_the_band_edge_switches_the_gate_rarely() {
+        // The lever wanders about the band's edge with ±1.5 mm of noise. A single threshold
+        // switches about every other sample; the hysteresis once.
+        let band = 0.01;
+        let mut rng = 12345u64;
+        let mut engaged = false;
+        let mut single = false;
+        let (mut switches, mut single_switches) = (0, 0);
+        for _ in 0..2000 {
+            rng = rng
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let noise = ((rng >> 33) as f64 / (1u64 << 31) as f64 - 0.5) * 0.003;
+            let lever = band + noise;
+            let next = alignment_engaged(engaged, lever, band);
+            switches += usize::from(next != engaged);
+            engaged = next;
+            let next_single = lever.abs() > band;
+            single_switches += usize::from(next_single != single);
+            single = next_single;
+        }
+        assert!(single_switches > 500, "{single_switches}");
+        assert_eq!(switches, 1);
     }
 
     #[test]
@@ -117,6 +239,43 @@ mod tests {
         assert!(regulated_push_speed(0.04, 0.015, 0.02) < regulated_push_speed(0.04, 0.005, 0.02));
         assert_eq!(regulated_push_speed(0.04, 0.5, 0.02), 0.0);
         assert_eq!(regulated_push_speed(0.04, 0.5, 0.0), 0.04);
+    }
+
+    #[test]
+    fn a_push_at_rest_with_a_faded_force_closes_in_again() {
+        // Regulation holds the push (limit 0); with the force faded the tool may advance at
+        // the touch speed, with the object pressed it may not.
+        assert_eq!(touching_speed_limit(0.0, 0.3, 2.0, 0.01), 0.01);
+        assert_eq!(touching_speed_limit(0.0, 2.5, 2.0, 0.01), 0.0);
+        // A push that may go faster is not slowed.
+        assert_eq!(touching_speed_limit(0.04, 0.3, 2.0, 0.01), 0.04);
+    }
+
+    #[test]
+    fn free_motion_statistics_and_the_contact_rise() {
+        let free = FreeMotion::of(&[0.2, 0.4, 0.2, 0.4]).unwrap();
+        assert!((free.mean - 0.3).abs() < 1e-12 && (free.sigma - 0.1).abs() < 1e-12);
+        assert!((free.contact_rise() - 0.6).abs() < 1e-12);
+        assert!(!free.shows_contact(0.85));
+        assert!(free.shows_contact(0.95));
+        // A noiseless baseline still needs the floor's rise.
+        let quiet = FreeMotion::of(&[0.2; 10]).unwrap();
+        assert_eq!(quiet.contact_rise(), CONTACT_RISE_FLOOR);
+        assert!(!quiet.shows_contact(0.25) && quiet.shows_contact(0.31));
+        assert!(FreeMotion::of(&[]).is_none());
+    }
+
+    #[test]
+    fn the_loss_threshold_drops_to_what_free_motion_says_a_touch_is() {
+        let free = FreeMotion {
+            mean: 0.2,
+            sigma: 0.01,
+        };
+        // A light object resists 0.5 N: above 0.3 N it is still there, though below 1 N.
+        assert!((loss_threshold(1.0, Some(free)) - 0.3).abs() < 1e-12);
+        assert_eq!(loss_threshold(0.1, Some(free)), 0.1);
+        assert_eq!(loss_threshold(1.0, None), 1.0);
+        assert_eq!(loss_threshold(0.0, Some(free)), 0.0);
     }
 
     #[test]

@@ -21,6 +21,7 @@ use shared_types::{
 };
 
 use crate::actions::{validate_state, ActionRunner, Step};
+use crate::laws::FreeMotion;
 
 /// How the controller runs.
 #[derive(Debug, Clone)]
@@ -69,6 +70,10 @@ impl Calibration {
 struct Controller {
     ports: Ports,
     calibration: Calibration,
+    /// The free-motion force the last translate measured: like the calibration it belongs to
+    /// the sensor and the tool, not to the action that measured it, and the pushes after it
+    /// judge contact loss against it.
+    free_motion: Option<FreeMotion>,
     max_linear: f64,
     max_angular: f64,
     runner: Option<ActionRunner>,
@@ -107,7 +112,7 @@ impl Controller {
                 Ok(order) => order,
                 Err(e) => bail!("action {}: {e}", command.seq),
             };
-            let runner = ActionRunner::new(order);
+            let runner = ActionRunner::new(order).with_free_motion(self.free_motion);
             tracing::debug!(
                 seq = command.seq,
                 kind = runner.kind().name(),
@@ -169,6 +174,15 @@ impl Controller {
                 self.calibration.add(&offsets);
                 tracing::info!(seq = state.seq, offsets = ?self.calibration.offsets, "sensor calibrated");
             }
+            if let Some(free) = runner.take_free_motion() {
+                tracing::info!(
+                    seq = state.seq,
+                    mean = free.mean,
+                    sigma = free.sigma,
+                    "free-motion force measured"
+                );
+                self.free_motion = Some(free);
+            }
             match step {
                 Step::Move(twist) => return self.send(state, twist, false),
                 Step::End(outcome, reason) => {
@@ -194,6 +208,7 @@ pub fn run(task: &ResolvedTask, options: &ControllerOptions) -> Result<()> {
     let mut controller = Controller {
         ports,
         calibration: Calibration::default(),
+        free_motion: None,
         max_linear: task.task.limits.max_linear_speed,
         max_angular: task.task.limits.max_angular_speed,
         runner: None,
