@@ -5,7 +5,8 @@
 //! command line from the argument struct it parses), [`launch`] (child processes),
 //! [`stack`] (one stack under supervision: task file, ports, services, sequence),
 //! [`health`] (faults), [`summary`] (the judgement of a run), [`terminal`] (progress), and the
-//! commands built from them: [`run`], [`bench`], [`reproduce`]; and the bring-up tools for a
+//! commands built from them: [`run`], [`bench`], [`reproduce`] and [`sweep`] (many lockstep
+//! runs at once through [`pool`]); and the bring-up tools for a
 //! real robot: [`krc_check`] (the FRI link in monitor mode) and [`dry_run`] (command mode
 //! holding a zero twist).
 
@@ -16,6 +17,7 @@ pub mod dry_run;
 pub mod health;
 pub mod krc_check;
 pub mod launch;
+pub mod pool;
 pub mod reproduce;
 pub mod robot;
 pub mod run;
@@ -23,6 +25,7 @@ pub mod sequencer;
 pub mod soak;
 pub mod stack;
 pub mod summary;
+pub mod sweep;
 pub mod terminal;
 
 use std::path::PathBuf;
@@ -171,6 +174,26 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// A robustness sweep: draw seeded samples of a base task's parameters (SWEEP.toml), run
+    /// every strategy on every sample in lockstep, in parallel, and report per strategy the
+    /// success rate with its 95 % Wilson interval and the failures by class, as Markdown, JSON
+    /// and a PNG map of success over two parameters.
+    Sweep {
+        /// The sweep file (TOML), e.g. sweeps/line-pusher.toml.
+        file: PathBuf,
+        /// Where to write <sweep>.md, <sweep>.json and <sweep>-map.png.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Trials run at once (default: one per CPU).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Print the report as JSON (one document) instead of the Markdown table.
+        #[arg(long)]
+        json: bool,
+        /// Print no line per trial.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Print the default task file.
     DefaultTask,
     /// The latency bench: the stack in realtime mode against the bare timer loop, an iceoryx2
@@ -296,6 +319,27 @@ fn list_files(result: anyhow::Result<Vec<PathBuf>>) -> ExitCode {
     }
 }
 
+/// Name the files a report command wrote (on stderr with `--json`, where stdout is one JSON
+/// document), or its error.
+fn report_files(written: anyhow::Result<Vec<PathBuf>>, json: bool) -> ExitCode {
+    match written {
+        Ok(files) => {
+            for file in files {
+                if json {
+                    eprintln!("wrote {}", file.display());
+                } else {
+                    println!("wrote {}", file.display());
+                }
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(EXIT_BAD_INPUT)
+        }
+    }
+}
+
 /// `supervisor run --plant fri --dry-run`: the report on stdout (as JSON with `--json`, and
 /// into `--summary`), exit 0 when it went as it should, 1 when not, 3 when the stack could not
 /// be started.
@@ -352,30 +396,42 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 exe: None,
                 progress: true,
             };
-            match reproduce::reproduce(&options).and_then(|report| {
+            let written = reproduce::reproduce(&options).and_then(|report| {
                 if json {
                     println!("{}", serde_json::to_string(&report)?);
                 } else {
                     print!("{}", report.markdown());
                 }
                 report.write(&out)
-            }) {
-                Ok(files) => {
-                    // Stdout is one JSON document with --json: the files are named on stderr.
-                    for file in files {
-                        if json {
-                            eprintln!("wrote {}", file.display());
-                        } else {
-                            println!("wrote {}", file.display());
-                        }
-                    }
-                    ExitCode::SUCCESS
+            });
+            report_files(written, json)
+        }
+        Command::Sweep {
+            file,
+            out,
+            jobs,
+            json,
+            quiet,
+        } => {
+            runtime::logging::init("supervisor");
+            let options = sweep::SweepOptions {
+                file: file.clone(),
+                jobs,
+                exe: None,
+                progress: !quiet,
+            };
+            let stem = file
+                .file_stem()
+                .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
+            let written = sweep::sweep(&options).and_then(|report| {
+                if json {
+                    println!("{}", serde_json::to_string(&report)?);
+                } else {
+                    print!("{}", report.markdown());
                 }
-                Err(e) => {
-                    eprintln!("error: {e:#}");
-                    ExitCode::from(EXIT_BAD_INPUT)
-                }
-            }
+                report.write(&out, &stem)
+            });
+            report_files(written, json)
         }
         Command::DefaultTask => {
             print!("{}", shared_types::schema::DEFAULT_TASK_TOML);

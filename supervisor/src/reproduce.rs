@@ -5,9 +5,7 @@
 //! CPU, so the experiments cannot disturb each other and each row is what a user gets by running
 //! that file alone.
 
-use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -15,6 +13,7 @@ use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use shared_types::schema::{load_task_file, Experiment, ResolvedTask};
 
+use crate::pool::{jobs_or_cpus, run_parallel, run_task_file};
 use crate::summary::Summary;
 
 /// Options of a reproduction.
@@ -228,34 +227,6 @@ pub fn find_scenarios(dir: &Path, only: &[String]) -> Result<Vec<(PathBuf, Resol
     Ok(found)
 }
 
-/// Run one scenario as a `supervisor run` process on `cpu`; its summary.
-fn run_one(exe: &Path, file: &Path, cpu: usize, scratch: &Path) -> Result<Summary> {
-    let summary_path = scratch.join(format!(
-        "{}.json",
-        file.file_stem().unwrap_or_default().to_string_lossy()
-    ));
-    let output = Command::new(exe)
-        .arg("run")
-        .arg(file)
-        .args(["--quiet", "--cpu", &cpu.to_string(), "--summary"])
-        .arg(&summary_path)
-        .output()
-        .with_context(|| format!("cannot start {}", exe.display()))?;
-    // 0: success, 1: the task failed — both are results. Anything else is not.
-    if !matches!(output.status.code(), Some(0 | 1)) {
-        bail!(
-            "{} did not run ({}): {}",
-            file.display(),
-            output.status,
-            String::from_utf8_lossy(&output.stderr).trim()
-        );
-    }
-    let text = std::fs::read_to_string(&summary_path)
-        .with_context(|| format!("no summary from the run of {}", file.display()))?;
-    std::fs::remove_file(&summary_path).ok();
-    serde_json::from_str(&text).with_context(|| format!("bad summary for {}", file.display()))
-}
-
 /// Run every scenario and build the report.
 pub fn reproduce(options: &ReproduceOptions) -> Result<Report> {
     let started = Instant::now();
@@ -264,53 +235,38 @@ pub fn reproduce(options: &ReproduceOptions) -> Result<Report> {
         Some(exe) => exe.clone(),
         None => crate::launch::own_executable()?,
     };
-    let cpus = runtime::rt::allowed_cpus();
-    let jobs = options.jobs.unwrap_or(cpus.len()).clamp(1, scenarios.len());
+    let jobs = jobs_or_cpus(options.jobs).min(scenarios.len());
     let scratch = std::env::temp_dir().join(format!("pushstack-reproduce-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)
         .with_context(|| format!("cannot create {}", scratch.display()))?;
-
-    let queue: Mutex<VecDeque<usize>> = Mutex::new((0..scenarios.len()).collect());
-    let results: Mutex<Vec<Option<Result<Summary>>>> =
-        Mutex::new((0..scenarios.len()).map(|_| None).collect());
     let finished = Mutex::new(0usize);
     let total = scenarios.len();
-    std::thread::scope(|scope| {
-        for slot in 0..jobs {
-            let (queue, results, finished, scenarios, exe, scratch) =
-                (&queue, &results, &finished, &scenarios, &exe, &scratch);
-            let cpu = cpus[slot % cpus.len()];
-            scope.spawn(move || loop {
-                let Some(index) = queue.lock().expect("queue lock").pop_front() else {
-                    break;
-                };
-                let (file, task) = &scenarios[index];
-                let t0 = Instant::now();
-                let result = run_one(exe, file, cpu, scratch);
-                if options.progress {
-                    let mut done = finished.lock().expect("progress lock");
-                    *done += 1;
-                    let id = task.task.experiment.as_ref().map_or("", |e| e.id.as_str());
-                    let verdict = match &result {
-                        Ok(summary) => Outcome::of(summary, task).to_string(),
-                        Err(e) => format!("ERROR: {e:#}"),
-                    };
-                    eprintln!(
-                        "[{:>2}/{total}] {id:<6} {:<60} {verdict} ({:.1} s)",
-                        *done,
-                        task.task.name,
-                        t0.elapsed().as_secs_f64()
-                    );
-                }
-                results.lock().expect("results lock")[index] = Some(result);
-            });
-        }
-    });
+    let results = run_parallel(
+        &scenarios,
+        jobs,
+        |(file, _), cpu| run_task_file(&exe, file, cpu, &scratch),
+        |_, (_, task), result, seconds| {
+            if !options.progress {
+                return;
+            }
+            let mut done = finished.lock().expect("progress lock");
+            *done += 1;
+            let id = task.task.experiment.as_ref().map_or("", |e| e.id.as_str());
+            let verdict = match result {
+                Ok(summary) => Outcome::of(summary, task).to_string(),
+                Err(e) => format!("ERROR: {e:#}"),
+            };
+            eprintln!(
+                "[{:>2}/{total}] {id:<6} {:<60} {verdict} ({seconds:.1} s)",
+                *done, task.task.name,
+            );
+        },
+    );
     std::fs::remove_dir_all(&scratch).ok();
 
     let mut rows = Vec::new();
-    for ((file, task), result) in scenarios.iter().zip(results.into_inner().expect("results")) {
-        let summary = result.expect("every scenario ran")?;
+    for ((file, task), result) in scenarios.iter().zip(results) {
+        let summary = result?;
         let experiment = task
             .task
             .experiment

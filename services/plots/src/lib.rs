@@ -1,6 +1,6 @@
 //! Figures of a recorded run, drawn like the paper's: (a) the commanded velocity and the
 //! measured wrench over plant time with each action phase shaded and named, (b) a top view
-//! of the TCP's path and the objects' paths with the goal.
+//! of the TCP's path and the objects' paths with the goal; and the success map of a sweep.
 //!
 //! Everything is drawn in memory and written as PNG, with fonts embedded in the binary: no
 //! display, system font or fontconfig is needed.
@@ -9,6 +9,7 @@ mod canvas;
 mod font;
 mod phases;
 mod series;
+mod success_map;
 mod timeline;
 mod top_view;
 
@@ -20,6 +21,7 @@ use shared_types::schema::ResolvedTask;
 
 pub use canvas::FIGURE_SIZE;
 pub use phases::{phases_of, Phase, PhaseEnd};
+pub use success_map::{draw_success_map, MapPanel, MapPoint};
 
 /// How the file of figure (a) ends: `<recording>-velocity_wrench.png`.
 pub const TIMELINE_FILE: &str = "velocity_wrench.png";
