@@ -456,6 +456,8 @@ pub struct TraceRow {
     pub command_seq: Option<u64>,
     /// Applied twist: linear then angular.
     pub command: [f64; 6],
+    /// Measured force (tool frame), N.
+    pub force: [f64; 3],
 }
 
 impl TraceRow {
@@ -478,6 +480,7 @@ pub fn read_trace(path: &Path) -> Vec<TraceRow> {
     };
     let tcp = ["tcp_x", "tcp_y", "tcp_z", "tcp_yaw"].map(col);
     let command = ["cmd_vx", "cmd_vy", "cmd_vz", "cmd_wx", "cmd_wy", "cmd_wz"].map(col);
+    let force = ["fx", "fy", "fz"].map(col);
     let (c_cycle, c_status, c_seq) = (col("cycle"), col("status"), col("command_seq"));
     lines
         .filter(|l| !l.starts_with('#'))
@@ -491,6 +494,7 @@ pub fn read_trace(path: &Path) -> Vec<TraceRow> {
                 status: f[c_status].parse().expect("status"),
                 command_seq: (seq >= 0).then_some(seq as u64),
                 command: command.map(number),
+                force: force.map(number),
             }
         })
         .collect()
