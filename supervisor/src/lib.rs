@@ -17,6 +17,7 @@ pub mod dry_run;
 pub mod health;
 pub mod krc_check;
 pub mod launch;
+pub mod perturb;
 pub mod pool;
 pub mod reproduce;
 pub mod robot;
@@ -169,6 +170,11 @@ pub enum Command {
         /// Run only the experiments whose id starts with this (repeatable), e.g. `3.3`.
         #[arg(long)]
         only: Vec<String>,
+        /// Besides the nominal run, run each scenario this many times perturbed (initial poses
+        /// by a few mm and degrees, friction by up to ±10 %, fresh noise seeds) and give its
+        /// success rate with a 95 % Wilson interval.
+        #[arg(long, default_value_t = 0)]
+        runs: usize,
         /// Print the report as JSON (one document) instead of the Markdown table; the files
         /// are written all the same.
         #[arg(long)]
@@ -385,6 +391,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
             out,
             jobs,
             only,
+            runs,
             json,
         } => {
             runtime::logging::init("supervisor");
@@ -393,6 +400,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 out: out.clone(),
                 jobs,
                 only,
+                runs,
                 exe: None,
                 progress: true,
             };

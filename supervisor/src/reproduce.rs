@@ -13,8 +13,10 @@ use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use shared_types::schema::{load_task_file, Experiment, ResolvedTask};
 
+use crate::perturb::perturb;
 use crate::pool::{jobs_or_cpus, run_parallel, run_task_file};
 use crate::summary::Summary;
+use crate::sweep::{task_file_text, wilson_interval, Z_95};
 
 /// Options of a reproduction.
 #[derive(Debug, Clone)]
@@ -27,6 +29,8 @@ pub struct ReproduceOptions {
     pub jobs: Option<usize>,
     /// Run only experiments whose id starts with one of these (all when empty).
     pub only: Vec<String>,
+    /// Perturbed runs of each scenario besides the nominal one (0: the nominal run only).
+    pub runs: usize,
     /// The executable that runs one scenario (default: this one).
     pub exe: Option<PathBuf>,
     /// Print progress lines.
@@ -185,6 +189,52 @@ pub struct Row {
     pub agreement: Agreement,
     /// Our run's summary.
     pub summary: Summary,
+    /// The perturbed runs, if asked for.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate: Option<RunRate>,
+}
+
+/// How often the perturbed runs of a scenario achieved it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRate {
+    /// Perturbed runs.
+    pub runs: usize,
+    /// Runs whose objects were delivered.
+    pub achieved: usize,
+    /// 95 % Wilson interval of the rate.
+    pub wilson_95: [f64; 2],
+    /// Each run's outcome, in run order.
+    pub outcomes: Vec<String>,
+}
+
+impl RunRate {
+    fn of(outcomes: &[Outcome]) -> Self {
+        let achieved = outcomes.iter().filter(|o| o.achieved()).count();
+        let (low, high) = wilson_interval(achieved, outcomes.len(), Z_95);
+        Self {
+            runs: outcomes.len(),
+            achieved,
+            wilson_95: [low, high],
+            outcomes: outcomes.iter().map(|o| o.to_string()).collect(),
+        }
+    }
+}
+
+/// One run of the reproduction: a scenario's nominal run, or one of its perturbed ones.
+struct Job {
+    scenario: usize,
+    /// None: the scenario file as it is.
+    run: Option<usize>,
+    file: PathBuf,
+}
+
+/// The seed of perturbed run `run` of the experiment `id`: fixed by both, so that the rates
+/// are the same from one reproduction to the next.
+fn perturbation_seed(id: &str, run: usize) -> u64 {
+    let name = id.bytes().fold(0xCBF2_9CE4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x100_0000_01B3)
+    });
+    name ^ (run as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 /// The whole reproduction.
@@ -235,17 +285,39 @@ pub fn reproduce(options: &ReproduceOptions) -> Result<Report> {
         Some(exe) => exe.clone(),
         None => crate::launch::own_executable()?,
     };
-    let jobs = jobs_or_cpus(options.jobs).min(scenarios.len());
     let scratch = std::env::temp_dir().join(format!("pushstack-reproduce-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)
         .with_context(|| format!("cannot create {}", scratch.display()))?;
+    let mut queue = Vec::new();
+    for (scenario, (file, task)) in scenarios.iter().enumerate() {
+        queue.push(Job {
+            scenario,
+            run: None,
+            file: file.clone(),
+        });
+        let id = task.task.experiment.as_ref().map_or("", |e| e.id.as_str());
+        for run in 0..options.runs {
+            let (text, _) = task_file_text(&perturb(task, perturbation_seed(id, run)))
+                .with_context(|| format!("{} perturbed", file.display()))?;
+            let path = scratch.join(format!("{id}-run{run}.toml"));
+            std::fs::write(&path, text)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            queue.push(Job {
+                scenario,
+                run: Some(run),
+                file: path,
+            });
+        }
+    }
+    let jobs = jobs_or_cpus(options.jobs).min(queue.len());
     let finished = Mutex::new(0usize);
-    let total = scenarios.len();
+    let total = queue.len();
     let results = run_parallel(
-        &scenarios,
+        &queue,
         jobs,
-        |(file, _), cpu| run_task_file(&exe, file, cpu, &scratch),
-        |_, (_, task), result, seconds| {
+        |job, cpu| run_task_file(&exe, &job.file, cpu, &scratch),
+        |_, job, result, seconds| {
+            let (_, task) = &scenarios[job.scenario];
             if !options.progress {
                 return;
             }
@@ -256,17 +328,31 @@ pub fn reproduce(options: &ReproduceOptions) -> Result<Report> {
                 Ok(summary) => Outcome::of(summary, task).to_string(),
                 Err(e) => format!("ERROR: {e:#}"),
             };
+            let run = job
+                .run
+                .map_or_else(String::new, |r| format!(" run {}", r + 1));
             eprintln!(
-                "[{:>2}/{total}] {id:<6} {:<60} {verdict} ({seconds:.1} s)",
+                "[{:>3}/{total}] {id:<6}{run:<7} {:<60} {verdict} ({seconds:.1} s)",
                 *done, task.task.name,
             );
         },
     );
     std::fs::remove_dir_all(&scratch).ok();
 
-    let mut rows = Vec::new();
-    for ((file, task), result) in scenarios.iter().zip(results) {
+    let mut nominal: Vec<Option<Summary>> = scenarios.iter().map(|_| None).collect();
+    let mut perturbed: Vec<Vec<Outcome>> = scenarios.iter().map(|_| Vec::new()).collect();
+    for (job, result) in queue.iter().zip(results) {
         let summary = result?;
+        match job.run {
+            None => nominal[job.scenario] = Some(summary),
+            Some(_) => {
+                perturbed[job.scenario].push(Outcome::of(&summary, &scenarios[job.scenario].1))
+            }
+        }
+    }
+    let mut rows = Vec::new();
+    for (((file, task), summary), outcomes) in scenarios.iter().zip(nominal).zip(perturbed) {
+        let summary = summary.expect("every scenario ran nominally");
         let experiment = task
             .task
             .experiment
@@ -280,6 +366,7 @@ pub fn reproduce(options: &ReproduceOptions) -> Result<Report> {
             experiment,
             outcome,
             summary,
+            rate: (!outcomes.is_empty()).then(|| RunRate::of(&outcomes)),
         });
     }
     Ok(Report {
@@ -296,15 +383,20 @@ fn optional(value: Option<f64>, digits: usize) -> String {
 impl Report {
     /// The table as Markdown.
     pub fn markdown(&self) -> String {
+        let rates = self.rows.iter().any(|r| r.rate.is_some());
         let mut text = String::from(
-            "| exp. | § | setup | paper | ours | agrees | max \\|F\\| N | max \\|τz\\| N·m | error mm | yaw ° | contact lost s | delivered |\n\
-             |---|---|---|---|---|---|---:|---:|---:|---:|---:|---:|\n",
+            "| exp. | § | setup | paper | ours | agrees | max \\|F\\| N | max \\|τz\\| N·m | error mm | yaw ° | contact lost s | delivered |",
         );
+        text.push_str(if rates {
+            " paper's runs | perturbed runs achieved | 95 % Wilson |\n|---|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n"
+        } else {
+            "\n|---|---|---|---|---|---|---:|---:|---:|---:|---:|---:|\n"
+        });
         for row in &self.rows {
             let s = &row.summary;
             let e = &row.experiment;
             text.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {:.1} | {:.3} | {:.0} | {:.1} | {} | {}/{} |\n",
+                "| {} | {} | {} | {} | {} | {} | {:.1} | {:.3} | {:.0} | {:.1} | {} | {}/{} |",
                 e.id,
                 e.section,
                 e.title,
@@ -319,6 +411,20 @@ impl Report {
                 s.delivered,
                 s.objects.len(),
             ));
+            if let Some(rate) = row.rate.as_ref().filter(|_| rates) {
+                text.push_str(&format!(
+                    " {} | {}/{} | {:.0}–{:.0} % |",
+                    e.paper_runs
+                        .map_or_else(|| "–".to_string(), |p| format!("{}/{}", p.achieved, p.of)),
+                    rate.achieved,
+                    rate.runs,
+                    rate.wilson_95[0] * 100.0,
+                    rate.wilson_95[1] * 100.0
+                ));
+            } else if rates {
+                text.push_str(" – | – | – |");
+            }
+            text.push('\n');
         }
         let agree = |a: Agreement| self.rows.iter().filter(|r| r.agreement == a).count();
         text.push_str(&format!(

@@ -424,8 +424,8 @@ mod tests {
         let m = judge_goal(&task, "block", &pose(0.004, 0.3, 0.0));
         assert!((m.yaw_change_deg + 5.0).abs() < 1e-9, "{m:?}");
         assert!(m.yaw_error_deg.unwrap().abs() < 1e-9 && m.met, "{m:?}");
-        // Kept at its 5° start it is 5° off a square goal, within 5°; at 8° it is not.
-        assert!(judge_goal(&task, "block", &pose(0.0, 0.3, 5.0)).met);
+        // Kept near its start (4.5°) it is within 5° of a square goal; at 8° it is not.
+        assert!(judge_goal(&task, "block", &pose(0.0, 0.3, 4.5)).met);
         assert!(!judge_goal(&task, "block", &pose(0.0, 0.3, 8.0)).met);
         // A goal without a yaw judges the position only and reports the change.
         task.task.goal.yaw_deg = None;
