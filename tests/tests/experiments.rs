@@ -106,9 +106,12 @@ fn line_pushes_the_slab_with_a_fraction_of_the_heavy_blocks_torque() {
 }
 
 #[test]
-fn line_loses_the_disc() {
-    let s = assert_contact_lost("3.2c-disc-line.toml");
-    assert!(s.object_position[1] < 0.3, "{s:#?}");
+fn line_keeps_the_disc_the_paper_lost() {
+    // The paper's line pusher lost the disc (and so did this stack's until loss was judged on
+    // a faded force with the tool running on): the disc drifts along the face, the force fades
+    // while the regulation holds the push, and the push now closes in again instead of
+    // failing. The table marks the disagreement with the paper.
+    assert_delivered("3.2c-disc-line.toml");
 }
 
 #[test]
