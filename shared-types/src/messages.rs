@@ -19,12 +19,12 @@ use iceoryx2::prelude::ZeroCopySend;
 use crate::describe::{self, Code, Described, QUATERNION, VECTOR3};
 
 /// Bumped whenever any message layout changes; part of every type name.
-pub const LAYOUT_VERSION: u32 = 4;
+pub const LAYOUT_VERSION: u32 = 5;
 
 /// Position and orientation of a frame.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Pose.v4")]
+#[type_name("pushstack.Pose.v5")]
 pub struct Pose {
     /// Origin in the parent frame, m.
     #[describe(about = "Origin in the world frame", unit = "m", axes = VECTOR3)]
@@ -46,7 +46,7 @@ impl Default for Pose {
 /// Linear and angular velocity.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Twist.v4")]
+#[type_name("pushstack.Twist.v5")]
 pub struct Twist {
     /// m/s.
     #[describe(about = "Linear velocity", unit = "m/s", axes = VECTOR3, short = "v")]
@@ -59,7 +59,7 @@ pub struct Twist {
 /// Force then torque: the wrench the environment applies to the end-effector.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Wrench.v4")]
+#[type_name("pushstack.Wrench.v5")]
 pub struct Wrench {
     /// N.
     #[describe(about = "Force", unit = "N", axes = VECTOR3, short = "f")]
@@ -290,7 +290,7 @@ impl TryFrom<u32> for WrenchAxis {
 /// The protective limit that stopped the plant, if one did.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ProtectiveStop.v4")]
+#[type_name("pushstack.ProtectiveStop.v5")]
 pub struct ProtectiveStop {
     /// The [`WrenchAxis`] whose limit was exceeded; 0 while none was.
     #[describe(about = "Wrench axis whose limit was exceeded, 0 if none", code = WrenchAxis::CODE)]
@@ -337,7 +337,7 @@ impl std::fmt::Display for ProtectiveStop {
 /// What the plant measured at the start of cycle `seq`. Published once per cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.RobotState.v4")]
+#[type_name("pushstack.RobotState.v5")]
 #[describe(about = "What the plant measured in one cycle")]
 pub struct RobotState {
     /// Cycle number, starting at 0, +1 per cycle.
@@ -409,7 +409,7 @@ pub mod command_flags {
 /// The controller's answer to one [`RobotState`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.TwistCommand.v4")]
+#[type_name("pushstack.TwistCommand.v5")]
 #[describe(about = "The controller's answer to one state")]
 pub struct TwistCommand {
     /// Command number, +1 per command.
@@ -534,7 +534,7 @@ pub mod action_flags {
 /// the one mapping to and from this record.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionParams.v4")]
+#[type_name("pushstack.ActionParams.v5")]
 pub struct ActionParams {
     /// Nominal speed of the action's main motion, m/s (reorient: turn rate, rad/s).
     #[describe(about = "Nominal speed of the main motion, m/s (reorient: rad/s)")]
@@ -606,7 +606,7 @@ pub struct ActionParams {
 /// The supervisor's order to start one action.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionCommand.v4")]
+#[type_name("pushstack.ActionCommand.v5")]
 #[describe(about = "The order to start one action")]
 pub struct ActionCommand {
     /// Action number, +1 per action, starting at 1.
@@ -803,7 +803,7 @@ pub const MAX_OBJECTS: usize = 16;
 /// Ground-truth object poses, published by a simulated plant only.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ObjectPoses.v4")]
+#[type_name("pushstack.ObjectPoses.v5")]
 #[describe(about = "Ground-truth object poses")]
 pub struct ObjectPoses {
     /// The `seq` of the robot state of the same cycle.
@@ -831,7 +831,7 @@ pub struct ObjectPoses {
 /// the driver once per cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.LinkDiagnostics.v4")]
+#[type_name("pushstack.LinkDiagnostics.v5")]
 #[describe(about = "Health of the robot link")]
 pub struct LinkDiagnostics {
     /// The `seq` of the robot state of the same cycle.
@@ -958,7 +958,7 @@ mod tests {
         assert_eq!(offset_of!(TwistCommand, sent_ns), 88);
         assert_eq!(size_of::<ActionParams>(), 19 * 8);
         assert_eq!(size_of::<ActionCommand>(), 16 + 152);
-        assert_eq!(size_of::<ActionStatus>(), 24 + 24 + 32);
+        assert_eq!(size_of::<ActionStatus>(), 24 + 24 + 8 + 32);
         assert_eq!(size_of::<ObjectPoses>(), 24 + 56 * MAX_OBJECTS);
         assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 32 + 56 + 8);
         for align in [

@@ -161,8 +161,8 @@ fn every_message_field_is_in_every_form() {
         every_form_carries_every_leaf::<ObjectPoses>("ObjectPoses"),
         every_form_carries_every_leaf::<LinkDiagnostics>("LinkDiagnostics"),
     ];
-    // 2 + 7 + 6 + 6 + 6 + 1 + 3; 3 + 6 + 2; 3 + 19; 8; 3 + 2 x 7; 12 + 7.
-    assert_eq!(leaves, [31, 11, 22, 8, 17, 19]);
+    // 2 + 7 + 6 + 6 + 6 + 1 + 3; 3 + 6 + 2; 3 + 19; 9; 3 + 2 x 7; 12 + 7.
+    assert_eq!(leaves, [31, 11, 22, 9, 17, 19]);
 }
 
 #[test]
