@@ -331,8 +331,9 @@ pub fn reproduce(options: &ReproduceOptions) -> Result<Report> {
             let run = job
                 .run
                 .map_or_else(String::new, |r| format!(" run {}", r + 1));
+            let width = total.to_string().len().max(2);
             eprintln!(
-                "[{:>3}/{total}] {id:<6}{run:<7} {:<60} {verdict} ({seconds:.1} s)",
+                "[{:>width$}/{total}] {id:<6}{run:<7} {:<60} {verdict} ({seconds:.1} s)",
                 *done, task.task.name,
             );
         },

@@ -170,8 +170,10 @@ fn line_pushes_the_tape_roll() {
 }
 
 #[test]
-fn two_point_keeps_the_disc_but_carries_it_sideways() {
-    assert_pushed_off_goal("3.3i-two-point-disc.toml", 0.25);
+fn two_point_pushes_the_disc_to_the_goal() {
+    // As the paper reports. Before contact loss was judged on a faded force with the tool
+    // running on, the disc was carried 4 cm sideways and ended off the goal.
+    assert_delivered("3.3i-two-point-disc.toml");
 }
 
 #[test]
