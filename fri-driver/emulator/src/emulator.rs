@@ -460,6 +460,11 @@ impl KrcEmulator {
         }
     }
 
+    /// When the last measurement left, s (as [`mark_sent`](Self::mark_sent) set it).
+    pub fn last_sent_at_s(&self) -> Option<f64> {
+        self.awaiting.map(|a| a.sent_at_s)
+    }
+
     /// Latency of the answer to the measurement before the last one, the cycle the last
     /// [`make_measurement`](Self::make_measurement) closed (`None` if it was missed).
     pub fn last_answer_latency_s(&self) -> Option<f64> {

@@ -171,6 +171,23 @@ impl LoopbackRunner {
         &self,
         emulator: &mut KrcEmulator,
         should_stop: &dyn Fn() -> bool,
+        environment: E,
+        observe: F,
+    ) -> Result<RunSummary, UdpError>
+    where
+        E: FnMut(&[f64; N_JOINTS]) -> Option<[f64; 6]>,
+        F: FnMut(&KrcEmulator, &MsrDatagram),
+    {
+        self.run_from(Instant::now(), emulator, should_stop, environment, observe)
+    }
+
+    /// [`run_with`](Self::run_with) with time 0 of the emulator at `start`, so that a caller
+    /// can place the emulator's times on its own clock.
+    pub fn run_from<E, F>(
+        &self,
+        start: Instant,
+        emulator: &mut KrcEmulator,
+        should_stop: &dyn Fn() -> bool,
         mut environment: E,
         mut observe: F,
     ) -> Result<RunSummary, UdpError>
@@ -179,7 +196,6 @@ impl LoopbackRunner {
         F: FnMut(&KrcEmulator, &MsrDatagram),
     {
         let cycle = Duration::from_millis(u64::from(emulator.config().cycle_time_ms));
-        let start = Instant::now();
         let mut deadline = start;
         let mut summary = RunSummary::default();
         let mut buf = [0u8; RECEIVE_BUFFER];

@@ -187,6 +187,14 @@ pub struct DriverArgs {
     /// a robot file). Its other settings reach the driver as the options above.
     #[arg(long)]
     pub robot: Option<std::path::PathBuf>,
+    /// Write every cycle's timestamps here at the exit (for `supervisor bench`): when each
+    /// measurement came, was answered and published, and when the controller's command for
+    /// it was read. Kept in memory meanwhile, nothing written per cycle.
+    #[arg(long)]
+    pub timing: Option<std::path::PathBuf>,
+    /// Cycles the `--timing` log holds (later ones are not recorded).
+    #[arg(long, default_value_t = 120_000, requires = "timing")]
+    pub timing_cycles: usize,
 }
 
 impl DriverArgs {
@@ -216,6 +224,11 @@ impl DriverArgs {
             .choice("wait", self.wait)
             .value("link-timeout-ms", self.link_timeout_ms)
             .option("robot", self.robot.as_ref().map(|p| p.display()))
+            .option("timing", self.timing.as_ref().map(|p| p.display()))
+            .option(
+                "timing-cycles",
+                self.timing.as_ref().map(|_| self.timing_cycles),
+            )
             .into_args()
     }
 }
@@ -383,6 +396,8 @@ pub struct DriverOptions {
     pub wait: Wait,
     /// The limits that protect the arm, from the robot file.
     pub protective: ProtectiveLimits,
+    /// Where to write the per-cycle timestamps at the exit, and how many cycles to keep.
+    pub timing: Option<(std::path::PathBuf, usize)>,
 }
 
 fn positive(name: &str, v: f64) -> Result<()> {
@@ -451,6 +466,7 @@ impl DriverOptions {
             timeouts: Timeouts::DEFAULT,
             wait: Wait::Block,
             protective: ProtectiveLimits::default(),
+            timing: None,
         }
     }
 
@@ -491,6 +507,7 @@ impl DriverOptions {
                 Some(path) => load_robot_file(path)?.protective,
                 None => ProtectiveLimits::default(),
             },
+            timing: args.timing.clone().map(|path| (path, args.timing_cycles)),
             ..DriverOptions::new(
                 &args.service.instance,
                 SocketAddr::new(bind, args.port),
@@ -551,6 +568,8 @@ mod tests {
             "--wait=spin",
             "--link-timeout-ms=33.3",
             "--robot=/tmp/robot.toml",
+            "--timing=/tmp/fri-timing.csv",
+            "--timing-cycles=5000",
         ];
         let line = ["fri-driver"]
             .into_iter()

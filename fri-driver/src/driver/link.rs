@@ -60,6 +60,8 @@ pub struct Received {
     pub from: SocketAddr,
     /// When it was received.
     pub at: Instant,
+    /// The same moment on `CLOCK_MONOTONIC`, ns: the clock every process's timing log uses.
+    pub at_ns: u64,
 }
 
 /// How the driver waits for the next measurement.
@@ -207,12 +209,18 @@ impl Link {
             Err(e) => return Err(e).context("cannot receive on the FRI socket"),
         };
         let at = Instant::now();
+        let at_ns = runtime::clock::now_ns();
         if from.ip() != self.krc {
             self.count_foreign(from);
             return Ok(Some(None));
         }
         match Msr::decode(&self.buf[..len]) {
-            Ok(msr) => Ok(Some(Some(Received { msr, from, at }))),
+            Ok(msr) => Ok(Some(Some(Received {
+                msr,
+                from,
+                at,
+                at_ns,
+            }))),
             Err(e) => {
                 self.count_malformed(from, &e);
                 Ok(Some(None))

@@ -27,6 +27,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use iceoryx2::node::Node;
+use runtime::clock::now_ns;
+use runtime::fri_timing::{Log, RemoteCycle};
 use runtime::gate::{Admitted, CommandGate};
 use runtime::ipc::{Inbox, Outbox, Service, TopicKind};
 use runtime::plant::{idle, last_held, robot_state, PlantLoop};
@@ -133,11 +135,17 @@ struct Loop<'a> {
     first_msr_at: Option<Instant>,
     summary: DriverSummary,
     started: Instant,
+    /// Every cycle's timestamps, with `--timing`.
+    timing: Option<Log<RemoteCycle>>,
 }
 
 impl<'a> Loop<'a> {
     fn open(driver: Driver, stop: &'a dyn Fn() -> bool) -> Result<Self> {
         let Driver { options, link } = driver;
+        let timing = options
+            .timing
+            .as_ref()
+            .map(|(_, cycles)| Log::with_capacity(*cycles));
         let addr = link.local_addr()?;
         let topics = Topics::new(&options.instance);
         let node = runtime::ipc::node("fri-driver", &options.instance)?;
@@ -189,6 +197,7 @@ impl<'a> Loop<'a> {
             first_msr_at: None,
             summary: DriverSummary::default(),
             started: Instant::now(),
+            timing,
         })
     }
 
@@ -261,22 +270,24 @@ impl<'a> Loop<'a> {
         }
         self.handshake
             .motion_at_rest(self.commander.twist() == motion::TcpTwist::zero());
+        let seq = self.summary.cycles;
+        let read_ns = now_ns();
         if let Some(command) = self.commands.latest()? {
+            if let Some(log) = self.timing.as_mut() {
+                note_command(log, &command, read_ns);
+            }
             self.newest = Some(command);
         }
-        let seq = self.summary.cycles;
         let measured = measure(msr, &self.options.mounting, &self.reading);
         // The state reports what moved the robot into this measurement: last cycle's decision.
         let base_rotation = self.options.mounting.base_in_world.rotation;
         let twist_in_world = self.commander.twist().rotated(&base_rotation);
-        // Not stamped: publish stamps serve the simulated stack's latency bench; the FRI
-        // link reports its own latency in the link diagnostics.
         let reading = measured.reading(&twist_in_world);
         self.commander.protection_mut().check_wrench(&Wrench {
             force: reading.force.into(),
             torque: reading.torque.into(),
         });
-        let state = robot_state(
+        let mut state = robot_state(
             seq,
             stamp_ns,
             &reading,
@@ -295,7 +306,19 @@ impl<'a> Loop<'a> {
         );
         let commanded_tcp = self.commanded_tcp(&cmd);
         self.link.answer(msr, received.from, cmd)?;
+        let answered_ns = now_ns();
+        state.sent_ns = now_ns();
         self.states.send(state)?;
+        if let Some(record) = self.timing.as_mut().and_then(|log| log.at(seq as usize)) {
+            *record = RemoteCycle {
+                msr_seq: u64::from(msr.header.send_seq_count),
+                received_ns: received.at_ns,
+                answered_ns,
+                published_ns: state.sent_ns,
+                read_ns,
+                ..*record
+            };
+        }
         let counts = LinkCounts {
             malformed: self.link.malformed(),
             foreign: self.link.foreign(),
@@ -424,6 +447,12 @@ impl PlantLoop for Loop<'_> {
 
     fn shutdown(mut self, outcome: Result<()>) -> Result<DriverSummary> {
         self.publish_last_state();
+        // Written however the run ended: a bench stops the driver once its KRC fell silent.
+        if let (Some(log), Some((path, _))) = (&self.timing, &self.options.timing) {
+            if let Err(e) = log.write(path) {
+                tracing::error!("{e:#}");
+            }
+        }
         self.summary.malformed = self.link.malformed();
         self.summary.foreign = self.link.foreign();
         self.summary.skipped = self.link.skipped();
@@ -432,6 +461,19 @@ impl PlantLoop for Loop<'_> {
         self.summary.rejected = self.gate.rejected;
         tracing::info!(summary = ?self.summary, "FRI driver stopped");
         outcome.map(|()| self.summary)
+    }
+}
+
+/// Notes in the timing log the controller's command read at `read_ns`: its stamps go to the
+/// record of the state it answers (only the first read of each counts).
+fn note_command(log: &mut Log<RemoteCycle>, command: &TwistCommand, read_ns: u64) {
+    let index = usize::try_from(command.answers_state).unwrap_or(usize::MAX);
+    if let Some(record) = log.existing(index) {
+        if record.command_read_ns == 0 {
+            record.state_received_ns = command.state_received_ns;
+            record.command_sent_ns = command.sent_ns;
+            record.command_read_ns = read_ns;
+        }
     }
 }
 

@@ -6,6 +6,7 @@
 //! supervisor are built on.
 
 pub mod clock;
+pub mod fri_timing;
 pub mod gate;
 pub mod ipc;
 pub mod logging;

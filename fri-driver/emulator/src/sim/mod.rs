@@ -15,12 +15,15 @@ pub mod world;
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
+use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use fri_driver::codec::InterfaceState;
 use fri_driver::lwr::JointVector;
 use fri_driver::mounting::{parse_numbers, MountingArgs};
 use fri_driver::protocol::{quality_name, Strategy, DEFAULT_REMOTE_PORT};
+use runtime::clock::now_ns;
+use runtime::fri_timing::{KrcCycle, Log};
 use runtime::ipc::{Outbox, TopicKind};
 use runtime::{signals, ClockMode};
 use shared_types::schema::load_task_file;
@@ -163,6 +166,10 @@ pub struct KrcSimArgs {
     /// Stop when this process (the launcher) is gone.
     #[arg(long)]
     pub parent_pid: Option<i32>,
+    /// Write every cycle's timestamps here at the end (with --cycles, which sizes the log
+    /// kept in memory): when each measurement left, when its answer arrived, the quality.
+    #[arg(long, requires = "cycles")]
+    pub timing: Option<PathBuf>,
 }
 
 fn parse_strategy(s: &str) -> Result<i32, String> {
@@ -222,6 +229,7 @@ impl KrcSimArgs {
             .option("cpu", self.cpu)
             .value("clock", self.clock.name())
             .option("parent-pid", self.parent_pid)
+            .option("timing", self.timing.as_ref().map(|p| p.display()))
             .into_args()
     }
 
@@ -437,7 +445,16 @@ pub fn main_with(args: KrcSimArgs) -> Result<()> {
         cycles_per_report: u64::from(1000 / args.cycle_ms.max(1)).max(1),
     };
     let mut latencies = LatencyHistogram::new();
-    let result = runner.run_with(
+    let mut timing = args
+        .timing
+        .as_ref()
+        .map(|_| CycleLog::new(args.cycles.unwrap_or(0)));
+    let start = Instant::now();
+    // The emulator counts seconds from `start`; the log puts them on CLOCK_MONOTONIC, the
+    // remote's clock. Two clock reads apart, at the emulator's real-time priority.
+    let epoch_ns = now_ns().saturating_sub(start.elapsed().as_nanos() as u64);
+    let result = runner.run_from(
+        start,
         &mut emu,
         &signals::stop_requested,
         |q| environment.as_mut().and_then(|env| env.step(q)),
@@ -445,11 +462,59 @@ pub fn main_with(args: KrcSimArgs) -> Result<()> {
             if let Some(latency) = emu.last_answer_latency_s() {
                 latencies.record(latency);
             }
+            if let Some(log) = timing.as_mut() {
+                log.observe(emu, d, epoch_ns);
+            }
             reporter.observe(emu, d);
         },
     );
     let summary = result?;
     tracing::info!("{summary:?}, {:?}", emu.counters());
     tracing::info!("{}", latencies.summary());
+    if let (Some(log), Some(path)) = (timing, &args.timing) {
+        log.log.write(path)?;
+    }
     Ok(())
+}
+
+/// The per-cycle log of `--timing`.
+struct CycleLog {
+    log: Log<KrcCycle>,
+}
+
+impl CycleLog {
+    fn new(cycles: u64) -> Self {
+        Self {
+            log: Log::with_capacity(usize::try_from(cycles).unwrap_or(0)),
+        }
+    }
+
+    /// After each measurement is sent: its record, and the answer to the one before (the
+    /// cycle this measurement closed). An answer is stamped at the kernel's receive time,
+    /// its latency counted from the send (no latency is injected in a timed run).
+    fn observe(&mut self, emu: &KrcEmulator, datagram: &MsrDatagram, epoch_ns: u64) {
+        let ns = |s: f64| epoch_ns + (s * 1e9).round() as u64;
+        // The emulator's cycle counter has already moved on to the next measurement.
+        let Some(cycle) = emu.cycle().checked_sub(1) else {
+            return;
+        };
+        let cycle = usize::try_from(cycle).unwrap_or(usize::MAX);
+        if let (Some(before), Some(latency_s)) = (cycle.checked_sub(1), emu.last_answer_latency_s())
+        {
+            if let Some(record) = self.log.existing(before) {
+                record.cmd_received_ns = record.msr_sent_ns + (latency_s * 1e9).round() as u64;
+            }
+        }
+        let msr = &datagram.msr;
+        if let Some(record) = self.log.at(cycle) {
+            *record = KrcCycle {
+                seq: u64::from(msr.header.send_seq_count),
+                msr_sent_ns: emu.last_sent_at_s().map_or(0, ns),
+                cmd_received_ns: 0,
+                quality: u64::from(msr.intf.quality.to_wire()),
+                commanding: u64::from(msr.intf.state == InterfaceState::Command),
+                fallbacks: emu.fallbacks().len() as u64,
+            };
+        }
+    }
 }
