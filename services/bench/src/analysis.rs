@@ -34,17 +34,37 @@ pub struct LoopStats {
     pub unanswered: u64,
 }
 
+/// Analyse the runs of one loop, pooled: each run's warm-up is left out, then every cycle
+/// counts alike.
+pub fn analyse_runs(runs: &[Vec<CycleTiming>]) -> LoopStats {
+    let mut pooled = Vec::with_capacity(runs.iter().map(Vec::len).sum());
+    let mut warmup = 0;
+    for run in runs {
+        let skip = warmup_of(run);
+        warmup += skip as u64;
+        pooled.extend_from_slice(&run[skip..]);
+    }
+    LoopStats {
+        warmup,
+        ..analyse(&pooled)
+    }
+}
+
+/// Cycles before the first answered one; none for a log without answers.
+fn warmup_of(records: &[CycleTiming]) -> usize {
+    records
+        .iter()
+        .position(|c| c.command_received_ns != 0)
+        .unwrap_or(0)
+}
+
 /// Analyse a loop's records. Cycles before the first answered one are the warm-up (the
 /// other process starting) and are left out; a log without any answer (the bare timer loop)
 /// has no warm-up and only lateness.
 pub fn analyse(records: &[CycleTiming]) -> LoopStats {
     let answered = |c: &CycleTiming| c.command_received_ns != 0;
     let has_answers = records.iter().any(answered);
-    let warmup = if has_answers {
-        records.iter().position(answered).unwrap_or(0)
-    } else {
-        0
-    };
+    let warmup = warmup_of(records);
     let cycles = &records[warmup..];
     let diffs = |f: fn(&CycleTiming) -> Option<(u64, u64)>| -> Histogram {
         Histogram::from_ns(
@@ -120,6 +140,20 @@ mod tests {
         assert_eq!(s.unanswered, 1);
         assert_eq!(s.stalls_over_1ms, 1);
         assert_eq!(s.lateness.max_us, 1500.0);
+    }
+
+    #[test]
+    fn runs_pool_after_each_warm_up() {
+        let run = |late| -> Vec<CycleTiming> {
+            let mut records = vec![cycle(0, 5_000, 0, false)];
+            records.extend((1..5).map(|i| cycle(i, late, 30_000, true)));
+            records
+        };
+        let s = analyse_runs(&[run(10_000), run(20_000)]);
+        assert_eq!((s.warmup, s.cycles), (2, 8));
+        assert_eq!(s.deadline_misses, 0);
+        assert_eq!(s.lateness.max_us, 20.0);
+        assert_eq!(s.round_trip.count, 8);
     }
 
     #[test]

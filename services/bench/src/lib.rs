@@ -15,7 +15,11 @@
 
 pub mod analysis;
 pub mod baseline;
+pub mod fri;
+pub mod fri_remote;
+pub mod fri_report;
 pub mod load;
 pub mod report;
+pub mod spread;
 pub mod stats;
 pub mod udp;

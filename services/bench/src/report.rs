@@ -6,13 +6,16 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use crate::analysis::LoopStats;
+use crate::spread::{spread_lines, RunSpread};
 use crate::stats::{Histogram, THRESHOLDS_US};
 
 /// How the bench ran.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchConfig {
-    /// Cycles asked for, per loop.
+    /// Cycles asked for, per loop (over all runs).
     pub cycles: u64,
+    /// Runs: each loop runs `cycles / runs` cycles per run, the loops in turn.
+    pub runs: u64,
     /// Wait strategy of every process.
     pub wait: String,
     /// `spin-event` window, µs.
@@ -112,15 +115,94 @@ pub struct BenchReport {
     /// Cycles in which the stack's plant held still for want of a fresh command (its gate's
     /// count: a late command is covered by the previous one for a few cycles).
     pub plant_held: Option<u64>,
+    /// How the key figures moved from run to run.
+    pub spread: Vec<RunSpread>,
     /// Observations a reader needs (e.g. a failed task during the stack run).
     pub notes: Vec<String>,
 }
 
-fn ratio(a: f64, b: f64) -> Option<f64> {
+/// The header of a table of histograms.
+pub(crate) fn histogram_header(out: &mut String) {
+    let _ = writeln!(
+        out,
+        "{:<48} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>6} {:>6} {:>6} {:>6}",
+        "latency (µs)",
+        "count",
+        "p50",
+        "p90",
+        "p99",
+        "p99.9",
+        "max",
+        format!(">{}", THRESHOLDS_US[0]),
+        format!(">{}", THRESHOLDS_US[1]),
+        format!(">{}", THRESHOLDS_US[2]),
+        format!(">{}", THRESHOLDS_US[3]),
+    );
+}
+
+/// One histogram as a row of that table.
+pub(crate) fn histogram_row(out: &mut String, name: &str, h: &Histogram) {
+    let _ = writeln!(
+        out,
+        "{:<48} {:>7} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>6} {:>6} {:>6} {:>6}",
+        name,
+        h.count,
+        h.p50_us,
+        h.p90_us,
+        h.p99_us,
+        h.p999_us,
+        h.max_us,
+        h.over_us[0],
+        h.over_us[1],
+        h.over_us[2],
+        h.over_us[3]
+    );
+}
+
+/// The targets and the real-time measures, as the end of a report's table.
+pub(crate) fn targets_and_measures(out: &mut String, targets: &[Target], rt: &[RtInForce]) {
+    let _ = writeln!(out);
+    let _ = writeln!(out, "targets:");
+    for t in targets {
+        let verdict = match t.met {
+            Some(true) => "met",
+            Some(false) => "NOT met",
+            None => "not measured",
+        };
+        let _ = writeln!(
+            out,
+            "  {:<46} {:<40} {:<10} {verdict}",
+            t.name, t.value, t.limit
+        );
+    }
+    let _ = writeln!(out);
+    let _ = writeln!(out, "real-time measures in force:");
+    for p in rt {
+        let _ = writeln!(out, "  {:<26} {}", p.process, p.measures);
+    }
+}
+
+/// Late commands against the bare iceoryx2 ping-pong's late answers: the same two-process
+/// shape without the stack, so a host stall of either CPU costs both alike.
+pub(crate) fn late_commands_target(miss_rate: f64, cycles: u64, ipc: &LoopStats) -> Target {
+    let ipc_rate = rate(ipc.deadline_misses, ipc.cycles);
+    Target {
+        name: "late commands vs ping-pong's late answers".into(),
+        value: format!(
+            "{} per 10k cycles vs {} per 10k",
+            fmt_rate(miss_rate),
+            fmt_rate(ipc_rate)
+        ),
+        limit: "<= 1.5x".into(),
+        met: (cycles > 0 && ipc.cycles > 0).then_some(miss_rate <= 1.5 * ipc_rate),
+    }
+}
+
+pub(crate) fn ratio(a: f64, b: f64) -> Option<f64> {
     (b > 0.0 && a.is_finite()).then(|| a / b)
 }
 
-fn rate(count: u64, cycles: u64) -> f64 {
+pub(crate) fn rate(count: u64, cycles: u64) -> f64 {
     if cycles == 0 {
         0.0
     } else {
@@ -210,17 +292,7 @@ impl BenchReport {
                 limit: "<= 300 µs".into(),
                 met: (!stack.round_trip.is_empty()).then_some(stack.round_trip.p99_us <= 300.0),
             },
-            Target {
-                name: "late commands vs bare loop's > 1 ms stalls".into(),
-                value: format!(
-                    "{} per 10k cycles vs {} per 10k",
-                    fmt_rate(miss_rate),
-                    fmt_rate(stall_rate)
-                ),
-                limit: "<= 1.5x".into(),
-                met: (stack.cycles > 0 && timer.cycles > 0)
-                    .then_some(miss_rate <= 1.5 * stall_rate),
-            },
+            late_commands_target(miss_rate, stack.cycles, &ipc),
         ];
         targets.push(match &lockstep {
             Some(l) => Target {
@@ -250,6 +322,7 @@ impl BenchReport {
             ratios,
             targets,
             plant_held: None,
+            spread: Vec::new(),
             notes,
         }
     }
@@ -260,44 +333,21 @@ impl BenchReport {
         let c = &self.config;
         let _ = writeln!(
             out,
-            "bench: {} cycles per loop at 1 kHz, wait {} (spin window {} µs, poll offset {} µs), \
-             command deadline {} µs, cores {}, background load {}",
-            c.cycles, c.wait, c.spin_us, c.poll_offset_us, c.deadline_us, c.core_map, c.load
+            "bench: {} cycles per loop at 1 kHz in {} interleaved runs, wait {} (spin window {} µs, \
+             poll offset {} µs), command deadline {} µs, cores {}, background load {}",
+            c.cycles,
+            c.runs,
+            c.wait,
+            c.spin_us,
+            c.poll_offset_us,
+            c.deadline_us,
+            c.core_map,
+            c.load
         );
         let _ = writeln!(out, "command: {}", c.command);
         let _ = writeln!(out);
-        let _ = writeln!(
-            out,
-            "{:<44} {:>7} {:>8} {:>8} {:>8} {:>8} {:>8} {:>6} {:>6} {:>6} {:>6}",
-            "latency (µs)",
-            "count",
-            "p50",
-            "p90",
-            "p99",
-            "p99.9",
-            "max",
-            format!(">{}", THRESHOLDS_US[0]),
-            format!(">{}", THRESHOLDS_US[1]),
-            format!(">{}", THRESHOLDS_US[2]),
-            format!(">{}", THRESHOLDS_US[3]),
-        );
-        let mut row = |name: &str, h: &Histogram| {
-            let _ = writeln!(
-                out,
-                "{:<44} {:>7} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>6} {:>6} {:>6} {:>6}",
-                name,
-                h.count,
-                h.p50_us,
-                h.p90_us,
-                h.p99_us,
-                h.p999_us,
-                h.max_us,
-                h.over_us[0],
-                h.over_us[1],
-                h.over_us[2],
-                h.over_us[3]
-            );
-        };
+        histogram_header(&mut out);
+        let mut row = |name: &str, h: &Histogram| histogram_row(&mut out, name, h);
         let s = &self.stack;
         row("stack: plant loop wake-up lateness", &s.lateness);
         row("stack: plant → controller hop", &s.to_receiver);
@@ -357,25 +407,11 @@ impl BenchReport {
             f(r.misses_vs_stalls),
             f(r.misses_vs_ipc)
         );
-        let _ = writeln!(out);
-        let _ = writeln!(out, "targets:");
-        for t in &self.targets {
-            let verdict = match t.met {
-                Some(true) => "met",
-                Some(false) => "NOT met",
-                None => "not measured",
-            };
-            let _ = writeln!(
-                out,
-                "  {:<46} {:<40} {:<10} {verdict}",
-                t.name, t.value, t.limit
-            );
+        if !self.spread.is_empty() {
+            let _ = writeln!(out);
+            spread_lines(&mut out, c.runs, &self.spread);
         }
-        let _ = writeln!(out);
-        let _ = writeln!(out, "real-time measures in force:");
-        for p in &self.rt {
-            let _ = writeln!(out, "  {:<22} {}", p.process, p.measures);
-        }
+        targets_and_measures(&mut out, &self.targets, &self.rt);
         for note in &self.notes {
             let _ = writeln!(out, "note: {note}");
         }
@@ -383,7 +419,7 @@ impl BenchReport {
     }
 }
 
-fn fmt_rate(rate: f64) -> String {
+pub(crate) fn fmt_rate(rate: f64) -> String {
     format!("{:.1}", rate * 10_000.0)
 }
 
@@ -415,6 +451,7 @@ mod tests {
     fn config() -> BenchConfig {
         BenchConfig {
             cycles: 100,
+            runs: 1,
             wait: "event".into(),
             spin_us: 150,
             poll_offset_us: 250,
