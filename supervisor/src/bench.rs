@@ -12,9 +12,10 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use bench::analysis::analyse;
+use bench::analysis::{analyse, analyse_runs, LoopStats};
 use bench::baseline::{initiator, responder, timer_loop};
 use bench::report::{BenchConfig, BenchReport, LockstepSpeed, Loops, RtInForce};
+use bench::spread::RunSpread;
 use bench::udp::{free_ports, Udp};
 use runtime::ipc::{Inbox, Outbox, TopicKind};
 use runtime::rt::{CoreMap, RtRequest, CONTROLLER_PRIORITY, PLANT_PRIORITY};
@@ -24,6 +25,7 @@ use runtime::{signals, ClockMode};
 use shared_types::schema::{default_task, load_task_file, ResolvedTask};
 use shared_types::Topics;
 
+use crate::bench_fri::{bench_fri, remote_peer, FriCores};
 use crate::children::{self, own_pid, with_defaults, Placement};
 use crate::claim::claim_instance;
 use crate::launch::{fresh_instance, own_executable, Services};
@@ -33,18 +35,38 @@ use crate::stack::Stack;
 use crate::terminal::Verbosity;
 
 /// The plant's cycle in every loop of the bench.
-const PERIOD: Duration = Duration::from_millis(1);
+pub(crate) const PERIOD: Duration = Duration::from_millis(1);
 /// How long a loop may take to start answering before it counts as broken.
-const STARTUP: Duration = Duration::from_secs(20);
+pub(crate) const STARTUP: Duration = Duration::from_secs(20);
 /// How long the plant may take, after its last state, to write its timing log and exit.
 const PLANT_LOG_GRACE: Duration = Duration::from_secs(10);
+
+/// The plant a bench measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchPlant {
+    /// The simulated plant: its loop against the bare timer loop, ping-pong and UDP loop.
+    Sim,
+    /// The FRI loop: KRC emulator, FRI driver and controller, against a bare FRI remote.
+    Fri,
+}
 
 /// Command line of `supervisor bench`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct BenchArgs {
-    /// Cycles of each loop (the stack and each baseline), at 1 kHz.
+    /// The plant whose loop is measured.
+    #[arg(long, value_enum, default_value_t = BenchPlant::Sim)]
+    pub plant: BenchPlant,
+    /// Cycles of each loop (the stack and each baseline), at 1 kHz, over all runs.
     #[arg(long, default_value_t = 60_000)]
     pub cycles: u64,
+    /// Runs: each loop runs `cycles / runs` cycles per run, the loops in turn in each, so
+    /// that the host's stalls fall on all of them alike; the report gives the spread.
+    #[arg(long, default_value_t = 3)]
+    pub runs: u64,
+    /// FRI: judge the emulated link with the emulator's strict quality thresholds instead
+    /// of the lenient ones `supervisor run --plant fri` uses on a shared machine.
+    #[arg(long)]
+    pub strict_quality: bool,
     /// How every process waits for its message: `event`, `spin`, `spin-event` or `poll`.
     /// (The services take it as `--wait-strategy`, which the bench's own peers accept too.)
     #[arg(long, alias = "wait-strategy", default_value_t = WaitSettings::default().strategy)]
@@ -59,7 +81,9 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = sim_plant::plant::DEFAULT_COMMAND_DEADLINE_US)]
     pub deadline_us: u64,
     /// Core layout: `split` (plant and controller on CPUs of their own; the default with two
-    /// or more CPUs), `shared` (one CPU for both), `none` (unpinned), or `plant=N,controller=M`.
+    /// or more CPUs), `shared` (one CPU for both), `none` (unpinned), or `plant=N,controller=M`;
+    /// with `--plant fri`, `none` or `krc=N,driver=M,controller=K` (default: the driver on the
+    /// emulator's CPU, the controller on the other).
     #[arg(long)]
     pub cores: Option<String>,
     /// Background CPU load: this many ordinary processes burning CPU during the loops.
@@ -78,7 +102,7 @@ pub struct BenchArgs {
     #[arg(long)]
     pub no_lockstep: bool,
     /// (internal) Run one baseline process: `timer`, `ipc-initiator`, `ipc-responder`,
-    /// `udp-initiator`, `udp-responder` or `load`.
+    /// `udp-initiator`, `udp-responder`, `fri-remote` or `load`.
     #[arg(long, hide = true)]
     pub peer: Option<String>,
     /// (internal) The peer's CPU.
@@ -96,7 +120,7 @@ pub struct BenchArgs {
     /// (internal) The peer's iceoryx2 instance.
     #[arg(long, hide = true)]
     pub instance: Option<String>,
-    /// (internal) UDP peers: `LOCAL,PEER` ports.
+    /// (internal) UDP peers: `LOCAL,PEER` ports (the FRI remote: its port alone).
     #[arg(long, hide = true)]
     pub ports: Option<String>,
     /// (internal) Stop when this process is gone.
@@ -116,7 +140,10 @@ impl BenchArgs {
     /// The command line these arguments are parsed from.
     pub fn to_args(&self) -> Vec<String> {
         runtime::service::CommandLine::default()
+            .choice("plant", self.plant)
             .value("cycles", self.cycles)
+            .value("runs", self.runs)
+            .flag("strict-quality", self.strict_quality)
             .value("wait", self.wait)
             .value("spin-us", self.spin_us)
             .value("poll-offset-us", self.poll_offset_us)
@@ -145,13 +172,35 @@ impl BenchArgs {
         peer.poll_offset_us = self.poll_offset_us;
     }
 
+    /// Cycles of each loop in one run.
+    pub(crate) fn cycles_per_run(&self) -> u64 {
+        self.cycles.div_ceil(self.runs.max(1))
+    }
+
     /// The command line that repeats this run.
-    fn command_line(&self, cores: &CoreMap) -> String {
-        let mut line = format!(
-            "supervisor bench --cycles {} --wait {} --spin-us {} --poll-offset-us {} \
-             --deadline-us {} --cores {cores}",
-            self.cycles, self.wait, self.spin_us, self.poll_offset_us, self.deadline_us
-        );
+    pub(crate) fn command_line(&self, cores: &str) -> String {
+        let mut line = match self.plant {
+            BenchPlant::Sim => format!(
+                "supervisor bench --cycles {} --runs {} --wait {} --spin-us {} \
+                 --poll-offset-us {} --deadline-us {} --cores {cores}",
+                self.cycles,
+                self.runs,
+                self.wait,
+                self.spin_us,
+                self.poll_offset_us,
+                self.deadline_us
+            ),
+            BenchPlant::Fri => format!(
+                "supervisor bench --plant fri --cycles {} --runs {} --cores {cores}{}",
+                self.cycles,
+                self.runs,
+                if self.strict_quality {
+                    " --strict-quality"
+                } else {
+                    ""
+                }
+            ),
+        };
         if self.load > 0 {
             line.push_str(&format!(" --load {}", self.load));
         }
@@ -204,33 +253,46 @@ pub fn main_with(args: BenchArgs) -> ExitCode {
         },
         None => default_task(),
     };
-    let cpus = runtime::rt::allowed_cpus();
-    let cores = match args.cores.as_deref() {
-        Some(text) => match CoreMap::parse(text, &cpus) {
-            Ok(map) => map,
-            Err(e) => {
-                eprintln!("error: {e}");
-                return ExitCode::from(crate::EXIT_BAD_INPUT);
-            }
-        },
-        None => CoreMap::default_for(&cpus),
-    };
-    if args.cycles == 0 {
-        eprintln!("error: --cycles must be at least 1");
+    if args.runs == 0 || args.cycles < args.runs {
+        eprintln!(
+            "error: --runs must be at least 1 and --cycles at least --runs (got {} cycles in {} \
+             runs)",
+            args.cycles, args.runs
+        );
         return ExitCode::from(crate::EXIT_BAD_INPUT);
     }
-    match bench(&args, &task, cores, cpus) {
-        Ok(report) => {
+    let cpus = runtime::rt::allowed_cpus();
+    let outcome = match args.plant {
+        BenchPlant::Sim => {
+            let cores = match args.cores.as_deref() {
+                Some(text) => CoreMap::parse(text, &cpus),
+                None => Ok(CoreMap::default_for(&cpus)),
+            };
+            match cores {
+                Ok(cores) => bench(&args, &task, cores, cpus).map(|r| (r.table(), to_json(&r))),
+                Err(e) => return bad_input(&e),
+            }
+        }
+        BenchPlant::Fri => {
+            let cores = match args.cores.as_deref() {
+                Some(text) => FriCores::parse(text, &cpus),
+                None => Ok(FriCores::default_for(&cpus)),
+            };
+            match cores {
+                Ok(cores) => in_claimed_dir(|exe, dir| bench_fri(&args, &task, cores, exe, dir))
+                    .map(|r| (r.table(), to_json(&r))),
+                Err(e) => return bad_input(&e),
+            }
+        }
+    };
+    match outcome {
+        Ok((table, json)) => {
             if args.json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&report).unwrap_or_default()
-                );
+                println!("{json}");
             } else {
-                print!("{}", report.table());
+                print!("{table}");
             }
             if let Some(path) = &args.out {
-                let json = serde_json::to_string_pretty(&report).unwrap_or_default();
                 if let Err(e) = std::fs::write(path, json) {
                     eprintln!("error: cannot write {}: {e}", path.display());
                     return ExitCode::from(crate::EXIT_STARTUP);
@@ -245,6 +307,25 @@ pub fn main_with(args: BenchArgs) -> ExitCode {
     }
 }
 
+fn bad_input(e: &str) -> ExitCode {
+    eprintln!("error: {e}");
+    ExitCode::from(crate::EXIT_BAD_INPUT)
+}
+
+fn to_json(report: &impl serde::Serialize) -> String {
+    serde_json::to_string_pretty(report).unwrap_or_default()
+}
+
+/// Run `f` with this executable and a claimed run directory for the bench's scratch files,
+/// removed with the claim.
+fn in_claimed_dir<T>(f: impl FnOnce(&Path, &Path) -> Result<T>) -> Result<T> {
+    let exe = own_executable()?;
+    let claim = claim_instance(&fresh_instance())?;
+    let result = f(&exe, claim.dir());
+    drop(claim);
+    result
+}
+
 /// The whole bench: stack, baselines, lockstep speed, report.
 fn bench(
     args: &BenchArgs,
@@ -252,11 +333,19 @@ fn bench(
     cores: CoreMap,
     cpus: Vec<usize>,
 ) -> Result<BenchReport> {
-    let exe = own_executable()?;
+    in_claimed_dir(|exe, dir| bench_in(args, task, cores, cpus, exe, dir))
+}
+
+/// [`bench`] in its run directory.
+fn bench_in(
+    args: &BenchArgs,
+    task: &ResolvedTask,
+    cores: CoreMap,
+    cpus: Vec<usize>,
+    exe: &Path,
+    dir: &Path,
+) -> Result<BenchReport> {
     let instance = fresh_instance();
-    // The bench's scratch files live in its claimed run directory, removed with the claim.
-    let claim = claim_instance(&instance)?;
-    let dir = claim.dir().to_path_buf();
     let mut notes = Vec::new();
     if cores.is_shared() && matches!(args.wait, WaitStrategy::Spin | WaitStrategy::SpinEvent) {
         notes.push(
@@ -284,25 +373,41 @@ fn bench(
     }
     let result = (|| -> Result<BenchReport> {
         let mut held = None;
-        let stack = run_stack(args, task, cores, &exe, &dir, &mut notes, &mut held)?;
-        let timer = run_timer(args, cores, &exe, &dir)?;
-        let ipc = run_pair(args, cores, &exe, &dir, "ipc")?;
-        let udp = run_pair(args, cores, &exe, &dir, "udp")?;
-        let mut rt = stack.1;
-        rt.extend(timer.1);
-        rt.extend(ipc.1);
-        rt.extend(udp.1);
+        let mut block = args.clone();
+        block.cycles = args.cycles_per_run();
+        let mut runs = Runs::default();
+        let mut rt = Vec::new();
+        // The loops in turn, block by block: a burst of host stalls falls on all of them.
+        for round in 0..args.runs {
+            let mut held_now = None;
+            let stack = run_stack(&block, task, cores, exe, dir, &mut notes, &mut held_now)?;
+            held = Some(held.unwrap_or(0) + held_now.unwrap_or(0));
+            let timer = run_timer(&block, cores, exe, dir)?;
+            let ipc = run_pair(&block, cores, exe, dir, "ipc")?;
+            let udp = run_pair(&block, cores, exe, dir, "udp")?;
+            if round == 0 {
+                rt.extend(stack.1);
+                rt.extend(timer.1);
+                rt.extend(ipc.1);
+                rt.extend(udp.1);
+            }
+            runs.stack.push(stack.0);
+            runs.timer.push(timer.0);
+            runs.ipc.push(ipc.0);
+            runs.udp.push(udp.0);
+        }
         let lockstep = if args.no_lockstep {
             None
         } else {
             // Measured without the background load: it is the simulation's speed that is
             // asked for, not the machine's under load.
             load.stop_all(Duration::from_secs(2));
-            Some(lockstep_speed(task, &exe)?)
+            Some(lockstep_speed(task, exe)?)
         };
         let mut report = BenchReport::new(
             BenchConfig {
-                cycles: args.cycles,
+                cycles: block.cycles * args.runs,
+                runs: args.runs,
                 wait: args.wait.name().to_string(),
                 spin_us: args.spin_us,
                 poll_offset_us: args.poll_offset_us,
@@ -310,30 +415,76 @@ fn bench(
                 core_map: cores.to_string(),
                 load: args.load,
                 cpus,
-                command: args.command_line(&cores),
+                command: args.command_line(&cores.to_string()),
             },
             rt,
             Loops {
-                stack: analyse(&stack.0),
-                timer: analyse(&timer.0),
-                ipc: analyse(&ipc.0),
-                udp: analyse(&udp.0),
+                stack: analyse_runs(&runs.stack),
+                timer: analyse_runs(&runs.timer),
+                ipc: analyse_runs(&runs.ipc),
+                udp: analyse_runs(&runs.udp),
             },
             lockstep,
             notes.clone(),
         );
         report.plant_held = held;
+        report.spread = runs.spread();
         Ok(report)
     })();
     load.stop_all(Duration::from_secs(2));
-    drop(claim);
     result
+}
+
+/// Every run's records, per loop.
+#[derive(Default)]
+struct Runs {
+    stack: Vec<Vec<CycleTiming>>,
+    timer: Vec<Vec<CycleTiming>>,
+    ipc: Vec<Vec<CycleTiming>>,
+    udp: Vec<Vec<CycleTiming>>,
+}
+
+impl Runs {
+    /// The key figures of each run: the stack's sense → command against the ping-pong's
+    /// round trip, and their late answers.
+    fn spread(&self) -> Vec<RunSpread> {
+        let each = |runs: &[Vec<CycleTiming>]| -> Vec<LoopStats> {
+            runs.iter().map(|r| analyse(r)).collect()
+        };
+        let (stack, timer, ipc) = (each(&self.stack), each(&self.timer), each(&self.ipc));
+        let per_10k = |l: &LoopStats| l.deadline_misses as f64 * 1e4 / l.cycles.max(1) as f64;
+        let figure = |name: &str, of: &[LoopStats], f: &dyn Fn(&LoopStats) -> f64| {
+            RunSpread::new(name, of.iter().map(f).collect())
+        };
+        vec![
+            figure("stack sense → command p50 (µs)", &stack, &|l| {
+                l.round_trip.p50_us
+            }),
+            figure("stack sense → command p99 (µs)", &stack, &|l| {
+                l.round_trip.p99_us
+            }),
+            figure("ping-pong round trip p50 (µs)", &ipc, &|l| {
+                l.round_trip.p50_us
+            }),
+            figure("ping-pong round trip p99 (µs)", &ipc, &|l| {
+                l.round_trip.p99_us
+            }),
+            figure("stack plant lateness p50 (µs)", &stack, &|l| {
+                l.lateness.p50_us
+            }),
+            figure("bare timer lateness p50 (µs)", &timer, &|l| {
+                l.lateness.p50_us
+            }),
+            figure("stack late commands per 10k", &stack, &per_10k),
+            figure("ping-pong late answers per 10k", &ipc, &per_10k),
+        ]
+    }
 }
 
 /// A loop's records and its processes' real-time measures.
 type Measured = (Vec<CycleTiming>, Vec<RtInForce>);
 
-fn rt_of(process: &str, path: &Path) -> RtInForce {
+pub(crate) fn rt_of(process: &str, path: &Path) -> RtInForce {
     RtInForce {
         process: process.to_string(),
         measures: std::fs::read_to_string(path)
@@ -378,7 +529,12 @@ fn run_stack(
     controller.service.rt_report = Some(controller_rt.clone());
     stack.launch(exe, &plant)?;
     stack.launch(exe, &controller)?;
-    drive_stack(&mut stack, args.cycles, notes)?;
+    if let Some(index) = drive_stack(&mut stack, args.cycles, "plant")? {
+        notes.push(format!(
+            "the task's action {} failed during the stack run (the loop went on holding still)",
+            index + 1
+        ));
+    }
     // The controller stops on the plant's last state.
     stack.services.stop_all(Duration::from_secs(3));
     // The plant's last state carries its final counts; a read error only loses them.
@@ -402,9 +558,16 @@ fn run_stack(
     ))
 }
 
-/// Drive the task's actions until the plant has run its cycles and exited. Once the sequence
-/// has its verdict, the controller holds still for the rest of the cycles.
-fn drive_stack(stack: &mut Stack, cycles: u64, notes: &mut Vec<String>) -> Result<()> {
+/// Drive the task's actions until `clock` (the process that runs the loop's cycles: the
+/// plant, or the KRC emulator) has run its cycles and exited. Once the sequence has its
+/// verdict, the controller holds still for the rest of the cycles. Returns the index of the
+/// action that failed, if one did.
+pub(crate) fn drive_stack(
+    stack: &mut Stack,
+    cycles: u64,
+    clock: &'static str,
+) -> Result<Option<usize>> {
+    let mut failed = None;
     let limit = Instant::now() + STARTUP + PERIOD * cycles as u32 * 2;
     if stack.start()?.is_some() {
         stack.hold()?;
@@ -416,10 +579,10 @@ fn drive_stack(stack: &mut Stack, cycles: u64, notes: &mut Vec<String>) -> Resul
         if Instant::now() > limit {
             bail!("the stack did not finish {cycles} cycles in time");
         }
-        // The plant writes its timing log before it exits, after its last state.
-        if let Some((name, status)) = stack.services.poll_exit_cause("plant", PLANT_LOG_GRACE) {
-            if name == "plant" && status.success() {
-                return Ok(());
+        // The clock writes its timing log before it exits, after its last cycle.
+        if let Some((name, status)) = stack.services.poll_exit_cause(clock, PLANT_LOG_GRACE) {
+            if name == clock && status.success() {
+                return Ok(failed);
             }
             bail!("the {name} exited during the bench ({status})");
         }
@@ -433,11 +596,7 @@ fn drive_stack(stack: &mut Stack, cycles: u64, notes: &mut Vec<String>) -> Resul
                 continue;
             };
             if let Verdict::Failed(_) = verdict {
-                notes.push(format!(
-                    "the task's action {} failed during the stack run (the loop went on \
-                     holding still)",
-                    index + 1
-                ));
+                failed.get_or_insert(index);
             }
             stack.hold()?;
         }
@@ -447,7 +606,7 @@ fn drive_stack(stack: &mut Stack, cycles: u64, notes: &mut Vec<String>) -> Resul
 }
 
 /// Launch a bench peer with its role's real-time settings; `set` gives it the rest.
-fn launch_peer(
+pub(crate) fn launch_peer(
     services: &mut Services,
     exe: &Path,
     instance: &str,
@@ -460,7 +619,7 @@ fn launch_peer(
 }
 
 /// Wait for every peer to exit by itself, within `limit`.
-fn await_peers(services: &mut Services, count: usize, limit: Duration) -> Result<()> {
+pub(crate) fn await_peers(services: &mut Services, count: usize, limit: Duration) -> Result<()> {
     let deadline = Instant::now() + limit;
     let mut exited = 0;
     while exited < count {
@@ -500,7 +659,7 @@ fn run_timer(args: &BenchArgs, cores: CoreMap, exe: &Path, dir: &Path) -> Result
 
 /// Baselines (b) and (c): the two-process loop over iceoryx2 (`ipc`) or UDP (`udp`), the
 /// initiator with the plant's settings and CPU, the responder with the controller's.
-fn run_pair(
+pub(crate) fn run_pair(
     args: &BenchArgs,
     cores: CoreMap,
     exe: &Path,
@@ -594,7 +753,9 @@ fn run_peer(peer: &str, args: &BenchArgs) -> Result<()> {
             fifo_priority: args.rt_priority.filter(|p| *p > 0),
             cpu: args.cpu,
             lock_memory: true,
-            hold_dma_latency: true,
+            // The bare FRI remote stands in for the driver, which leaves the idle states
+            // alone with the emulator on this machine (see `children::fri_driver`).
+            hold_dma_latency: peer != "fri-remote",
         },
     );
     if let Some(path) = &args.rt_report {
@@ -663,6 +824,14 @@ fn run_peer(peer: &str, args: &BenchArgs) -> Result<()> {
             let (mut tx, mut rx) = Udp::link(local, remote)?.split()?;
             responder(&mut tx, &mut rx, &wait, PERIOD).map(|_| ())
         }
+        "fri-remote" => {
+            let port = args
+                .ports
+                .as_deref()
+                .context("the FRI remote needs --ports PORT")?;
+            let port = port.parse().context("--ports PORT")?;
+            remote_peer(port, args.cycles, &timing()?)
+        }
         other => bail!("unknown bench peer `{other}`"),
     }
 }
@@ -678,7 +847,10 @@ mod tests {
             <super::Bench as clap::Parser>::parse_from(line)
         };
         let every_flag = parse(&[
+            "--plant=fri",
             "--cycles=500",
+            "--runs=2",
+            "--strict-quality",
             "--wait=poll",
             "--spin-us=33",
             "--poll-offset-us=120",

@@ -413,6 +413,7 @@ mod tests {
             "--cpu=1",
             "--clock=realtime",
             "--parent-pid=77",
+            "--timing=/tmp/krc-timing.csv",
         ]);
         let random_drops = KrcSimArgs::parse_from(["krc-sim", "--drop-prob=0.25"]);
         runtime::service::check_round_trip(&[every_flag, random_drops], KrcSimArgs::to_args)

@@ -10,6 +10,7 @@
 //! holding a zero twist).
 
 pub mod bench;
+pub mod bench_fri;
 pub mod children;
 pub mod claim;
 pub mod dry_run;

@@ -67,7 +67,7 @@ impl PlantChoice {
 }
 
 /// A UDP port free on loopback right now, for one stack's FRI link.
-fn free_udp_port() -> Result<u16> {
+pub(crate) fn free_udp_port() -> Result<u16> {
     let socket =
         std::net::UdpSocket::bind(("127.0.0.1", 0)).context("no free UDP port on loopback")?;
     Ok(socket.local_addr()?.port())

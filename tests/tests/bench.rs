@@ -6,7 +6,7 @@ use std::process::Command;
 
 mod common;
 
-use common::{scratch, supervisor_exe};
+use common::{alone_on_the_machine, scratch, supervisor_exe};
 
 fn histogram_is_sane(report: &serde_json::Value, path: &str, min_count: u64) {
     let mut h = report;
@@ -48,10 +48,11 @@ fn histogram_is_sane(report: &serde_json::Value, path: &str, min_count: u64) {
 
 #[test]
 fn a_short_bench_reports_every_distribution_and_target() {
+    let _alone = alone_on_the_machine();
     let dir = scratch("bench");
     let json_path = dir.join("bench.json");
     let output = Command::new(supervisor_exe())
-        .args(["bench", "--cycles", "400", "--out"])
+        .args(["bench", "--cycles", "400", "--runs", "1", "--out"])
         .arg(&json_path)
         .output()
         .expect("run the bench");
@@ -69,6 +70,7 @@ fn a_short_bench_reports_every_distribution_and_target() {
         "(c) stack loop over UDP",
         "deadline misses",
         "ratios stack/baseline",
+        "spread over 1 runs",
         "targets:",
         "real-time measures in force:",
     ] {
@@ -126,6 +128,118 @@ fn a_short_bench_reports_every_distribution_and_target() {
         let measures = p["measures"].as_str().unwrap();
         assert!(measures.contains("mlockall"), "{p}");
         assert!(measures.contains("SCHED_FIFO"), "{p}");
+    }
+}
+
+#[test]
+fn a_short_fri_bench_reports_every_hop_the_baselines_and_the_link_quality() {
+    let _alone = alone_on_the_machine();
+    let dir = scratch("bench-fri");
+    let json_path = dir.join("bench-fri.json");
+    let output = Command::new(supervisor_exe())
+        .args([
+            "bench", "--plant", "fri", "--cycles", "600", "--runs", "2", "--out",
+        ])
+        .arg(&json_path)
+        .output()
+        .expect("run the FRI bench");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(0), "{stdout}\n{stderr}");
+    for needle in [
+        "stack: KRC round trip",
+        "stack: driver → controller hop",
+        "stack: controller compute",
+        "bare FRI remote: KRC round trip",
+        "iceoryx2 ping-pong: round trip",
+        "KRC, stack:",
+        "KRC, bare remote:",
+        "late commands:",
+        "spread over 2 runs",
+        "targets:",
+    ] {
+        assert!(stdout.contains(needle), "no `{needle}` in:\n{stdout}");
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    assert_eq!(report["config"]["cycles"], 600);
+    assert_eq!(report["config"]["runs"], 2);
+    assert!(report["config"]["command"]
+        .as_str()
+        .unwrap()
+        .starts_with("supervisor bench --plant fri --cycles 600 --runs 2"));
+
+    // Both loops ran their KRC cycles (less a warm-up and the last, unjudged, of each run),
+    // and most were answered in time.
+    for l in ["stack", "bare"] {
+        let cycles = report[l]["cycles"].as_u64().unwrap();
+        assert!((300..600).contains(&cycles), "{l}: {cycles} cycles");
+        for h in ["round_trip", "to_remote", "remote_answer"] {
+            histogram_is_sane(&report, &format!("{l}.{h}"), cycles / 2);
+        }
+        assert!(report[l]["missed"].as_u64().unwrap() <= cycles / 2, "{l}");
+        let quality = &report[l]["quality"];
+        let counted: u64 = ["perfect", "ok", "bad", "unacceptable"]
+            .iter()
+            .map(|q| quality[q].as_u64().unwrap())
+            .sum();
+        assert!(counted > 0 && counted <= cycles, "{l}: {quality}");
+        assert!(report[l]["fallbacks"].is_u64(), "{l}");
+    }
+    // Only the stack has a controller, and it was in command mode.
+    let stack = &report["stack"];
+    let cycles = stack["cycles"].as_u64().unwrap();
+    for h in ["publish", "to_controller", "compute", "sense_to_command"] {
+        histogram_is_sane(&report, &format!("stack.{h}"), cycles / 2);
+    }
+    assert!(stack["commanding"].as_u64().unwrap() > 0, "{stack}");
+    assert!(
+        stack["late_commands"].as_u64().unwrap() <= stack["commanded_states"].as_u64().unwrap()
+    );
+    assert!(report["bare"]["compute"]["count"] == 0);
+    assert!(report["bare"]["commanding"] == 0);
+    histogram_is_sane(&report, "ipc.round_trip", 300);
+
+    let spread = report["spread"].as_array().unwrap();
+    assert_eq!(spread.len(), 7);
+    for s in spread {
+        assert_eq!(s["per_run"].as_array().unwrap().len(), 2, "{s}");
+        assert!(
+            s["min"].as_f64().unwrap() <= s["max"].as_f64().unwrap(),
+            "{s}"
+        );
+    }
+    let targets = report["targets"].as_array().unwrap();
+    assert_eq!(targets.len(), 4);
+    for t in targets {
+        assert!(t["met"].is_boolean(), "every target measured: {t}");
+    }
+    let rt = report["rt"].as_array().unwrap();
+    assert_eq!(rt.len(), 6, "{rt:?}");
+}
+
+#[test]
+fn a_bad_fri_core_map_or_run_count_is_refused_before_anything_starts() {
+    for (args, needle) in [
+        (
+            &["--plant", "fri", "--cores", "plant=0,controller=1"][..],
+            "unknown role",
+        ),
+        (
+            &["--plant", "fri", "--cores", "driver=4096"][..],
+            "CPU 4096",
+        ),
+        (&["--runs", "0"][..], "--runs"),
+        (&["--cycles", "2", "--runs", "3"][..], "--runs"),
+    ] {
+        let output = Command::new(supervisor_exe())
+            .arg("bench")
+            .args(args)
+            .output()
+            .expect("run the bench");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
     }
 }
 
