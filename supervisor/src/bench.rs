@@ -357,7 +357,7 @@ fn bench_in(
 
     let mut load = Services::default();
     for _ in 0..args.load {
-        load.launch(&exe, &peer("load", None, None, &instance)?)?;
+        load.launch(exe, &peer("load", None, None, &instance)?)?;
     }
     // The supervisor's own wake-ups (its 5 ms health polls, the node listing every 100 ms)
     // stay off the plant's CPU: on the controller's, which idles most of the cycle, and where

@@ -128,10 +128,12 @@ impl fmt::Display for FriCores {
     }
 }
 
-/// What one block of the FRI stack left: its logs, its processes' measures, its notes.
+/// What one block of the FRI stack left: its logs, its processes' measures, and the cycles
+/// the driver's gate held still for want of a fresh command.
 struct StackBlock {
     run: FriRun,
     rt: Vec<RtInForce>,
+    held: Option<u64>,
 }
 
 /// The whole FRI bench: `args.runs` rounds of stack, bare remote and ping-pong.
@@ -148,6 +150,7 @@ pub(crate) fn bench_fri(
     let mut pings = Vec::new();
     let mut rt = Vec::new();
     let mut notes = Vec::new();
+    let mut held: Option<u64> = None;
     for round in 0..args.runs {
         let block = run_stack(args, task, cores, exe, dir, round, &mut notes)?;
         let bare = run_bare_remote(args, &block.spec, cores, exe, dir, round)?;
@@ -156,6 +159,9 @@ pub(crate) fn bench_fri(
         // The controller of the FRI stack sleeps on events (`children::realtime_placements`).
         ping_args.wait = runtime::wait::WaitStrategy::Event;
         let ping = run_pair(&ping_args, cores.as_pair(), exe, dir, "ipc")?;
+        if let Some(n) = block.stack.held {
+            held = Some(held.unwrap_or(0) + n);
+        }
         if round == 0 {
             rt.extend(block.stack.rt);
             rt.extend(bare.1);
@@ -219,7 +225,7 @@ pub(crate) fn bench_fri(
                 .collect(),
         ),
     ];
-    Ok(FriBenchReport::new(
+    let mut report = FriBenchReport::new(
         FriBenchConfig {
             cycles: per_run * args.runs,
             runs: args.runs,
@@ -241,7 +247,9 @@ pub(crate) fn bench_fri(
         ),
         spread,
         notes,
-    ))
+    );
+    report.driver_held = held;
+    Ok(report)
 }
 
 /// A stack block and the spec its emulator ran with (the bare remote's block reuses it).
@@ -311,6 +319,9 @@ fn run_stack(
     }
     // The driver writes its log as it stops, once the emulator has gone silent.
     stack.services.stop_all(Duration::from_secs(3));
+    // The driver's last state carries its gate's count; a read error only loses it.
+    let _ = stack.watch.poll();
+    let held = stack.watch.last_state.map(|state| state.commands_missed);
     let run = FriRun {
         krc: fri_timing::read::<KrcCycle>(&krc_timing)?,
         remote: fri_timing::read::<RemoteCycle>(&driver_timing)?,
@@ -323,6 +334,7 @@ fn run_stack(
                 rt_of("FRI stack controller", &controller_rt),
                 krc_measures(cores.krc),
             ],
+            held,
         },
         spec,
     })

@@ -138,7 +138,7 @@ fn a_short_fri_bench_reports_every_hop_the_baselines_and_the_link_quality() {
     let json_path = dir.join("bench-fri.json");
     let output = Command::new(supervisor_exe())
         .args([
-            "bench", "--plant", "fri", "--cycles", "600", "--runs", "2", "--out",
+            "bench", "--plant", "fri", "--cycles", "500", "--runs", "1", "--out",
         ])
         .arg(&json_path)
         .output()
@@ -155,25 +155,27 @@ fn a_short_fri_bench_reports_every_hop_the_baselines_and_the_link_quality() {
         "KRC, stack:",
         "KRC, bare remote:",
         "late commands:",
-        "spread over 2 runs",
+        "spread over 1 runs",
         "targets:",
     ] {
         assert!(stdout.contains(needle), "no `{needle}` in:\n{stdout}");
     }
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
-    assert_eq!(report["config"]["cycles"], 600);
-    assert_eq!(report["config"]["runs"], 2);
+    assert_eq!(report["config"]["cycles"], 500);
+    assert_eq!(report["config"]["runs"], 1);
     assert!(report["config"]["command"]
         .as_str()
         .unwrap()
-        .starts_with("supervisor bench --plant fri --cycles 600 --runs 2"));
+        .starts_with("supervisor bench --plant fri --cycles 500 --runs 1"));
 
-    // Both loops ran their KRC cycles (less a warm-up and the last, unjudged, of each run),
-    // and most were answered in time.
+    // Both loops ran their KRC cycles (less a warm-up and the last, unjudged, of the run),
+    // and most were answered in time. (One run keeps the test short on a loaded machine,
+    // where every process start takes seconds; the pooling of runs is tested in the bench
+    // crate.)
     for l in ["stack", "bare"] {
         let cycles = report[l]["cycles"].as_u64().unwrap();
-        assert!((300..600).contains(&cycles), "{l}: {cycles} cycles");
+        assert!((250..500).contains(&cycles), "{l}: {cycles} cycles");
         for h in ["round_trip", "to_remote", "remote_answer"] {
             histogram_is_sane(&report, &format!("{l}.{h}"), cycles / 2);
         }
@@ -198,12 +200,13 @@ fn a_short_fri_bench_reports_every_hop_the_baselines_and_the_link_quality() {
     );
     assert!(report["bare"]["compute"]["count"] == 0);
     assert!(report["bare"]["commanding"] == 0);
-    histogram_is_sane(&report, "ipc.round_trip", 300);
+    assert!(report["driver_held"].is_u64(), "{}", report["driver_held"]);
+    histogram_is_sane(&report, "ipc.round_trip", 250);
 
     let spread = report["spread"].as_array().unwrap();
     assert_eq!(spread.len(), 7);
     for s in spread {
-        assert_eq!(s["per_run"].as_array().unwrap().len(), 2, "{s}");
+        assert_eq!(s["per_run"].as_array().unwrap().len(), 1, "{s}");
         assert!(
             s["min"].as_f64().unwrap() <= s["max"].as_f64().unwrap(),
             "{s}"

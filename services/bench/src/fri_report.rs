@@ -61,6 +61,9 @@ pub struct FriBenchReport {
     pub spread: Vec<RunSpread>,
     /// The targets.
     pub targets: Vec<Target>,
+    /// Cycles in which the driver's gate held still for want of a fresh command (a late
+    /// command is covered by the previous one for a few cycles), over all runs.
+    pub driver_held: Option<u64>,
     /// Observations a reader needs.
     pub notes: Vec<String>,
 }
@@ -128,6 +131,7 @@ impl FriBenchReport {
             ratios,
             spread,
             targets,
+            driver_held: None,
             notes,
         }
     }
@@ -196,6 +200,12 @@ impl FriBenchReport {
             self.ipc.cycles,
             fmt_rate(rate(self.ipc.deadline_misses, self.ipc.cycles))
         );
+        if let Some(held) = self.driver_held {
+            let _ = writeln!(
+                out,
+                "the stack's driver held still for want of a fresh command in {held} cycles"
+            );
+        }
         let r = &self.ratios;
         let f = |x: Option<f64>| x.map_or("n/a".to_string(), |x| format!("{x:.2}"));
         let _ = writeln!(
