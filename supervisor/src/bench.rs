@@ -274,6 +274,11 @@ pub fn main_with(args: BenchArgs) -> ExitCode {
             }
         }
         BenchPlant::Fri => {
+            if args.load > 0 {
+                return bad_input(
+                    "--load is for the sim plant's loops; the FRI loop runs without background load",
+                );
+            }
             let cores = match args.cores.as_deref() {
                 Some(text) => FriCores::parse(text, &cpus),
                 None => Ok(FriCores::default_for(&cpus)),

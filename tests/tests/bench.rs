@@ -233,6 +233,7 @@ fn a_bad_fri_core_map_or_run_count_is_refused_before_anything_starts() {
             "CPU 4096",
         ),
         (&["--runs", "0"][..], "--runs"),
+        (&["--plant", "fri", "--load", "1"][..], "--load"),
         (&["--cycles", "2", "--runs", "3"][..], "--runs"),
     ] {
         let output = Command::new(supervisor_exe())
