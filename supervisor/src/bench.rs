@@ -77,6 +77,11 @@ pub struct BenchArgs {
     /// Leave out the lockstep speed measurement.
     #[arg(long)]
     pub no_lockstep: bool,
+    /// Serve the stack's run live to Foxglove on this address while it is measured (the
+    /// recorder's process, as `run --foxglove` starts it), to see that the live view costs
+    /// the loop nothing.
+    #[arg(long, value_name = "ADDR")]
+    pub foxglove: Option<std::net::SocketAddr>,
     /// (internal) Run one baseline process: `timer`, `ipc-initiator`, `ipc-responder`,
     /// `udp-initiator`, `udp-responder` or `load`.
     #[arg(long, hide = true)]
@@ -127,6 +132,7 @@ impl BenchArgs {
             .option("out", self.out.as_ref().map(|p| p.display()))
             .flag("json", self.json)
             .flag("no-lockstep", self.no_lockstep)
+            .option("foxglove", self.foxglove)
             .option("peer", self.peer.as_ref())
             .option("cpu", self.cpu)
             .option("rt-priority", self.rt_priority)
@@ -376,6 +382,14 @@ fn run_stack(
     plant.deadline_us = args.deadline_us;
     let mut controller = children::controller(&spec, placed(CONTROLLER_PRIORITY, cores.controller));
     controller.service.rt_report = Some(controller_rt.clone());
+    if let Some(address) = args.foxglove {
+        let cpu = children::recorder_cpu(cores.plant, &runtime::rt::allowed_cpus());
+        stack.launch(exe, &children::recorder(&spec, None, Some(address), cpu))?;
+        if !recorder::wait_until_ready(&spec.instance, STARTUP)? {
+            bail!("the live view did not come up within {} s", STARTUP.as_secs());
+        }
+        notes.push(format!("served live to Foxglove on ws://{address}"));
+    }
     stack.launch(exe, &plant)?;
     stack.launch(exe, &controller)?;
     drive_stack(&mut stack, args.cycles, notes)?;
@@ -562,6 +576,7 @@ fn lockstep_speed(task: &ResolvedTask, exe: &Path) -> Result<LockstepSpeed> {
             service_exe: Some(exe.to_path_buf()),
             cpu: None,
             record: None,
+            foxglove: None,
             plant: crate::run::PlantChoice::Sim,
             start_step: crate::health::DEFAULT_START_STEP,
             robot: Default::default(),

@@ -234,11 +234,19 @@ pub fn controller(spec: &StackSpec, placement: Placement) -> ControllerArgs {
     ControllerArgs { service }
 }
 
-/// The recorder of every topic of the stack.
-pub fn recorder(spec: &StackSpec, out: &Path, cpu: Option<usize>) -> RecorderArgs {
+/// The recorder of every topic of the stack, to the file `out` and live on `foxglove`. It
+/// attaches the stack's task and shows its scene.
+pub fn recorder(
+    spec: &StackSpec,
+    out: Option<&Path>,
+    foxglove: Option<std::net::SocketAddr>,
+    cpu: Option<usize>,
+) -> RecorderArgs {
     RecorderArgs {
         instance: spec.instance.clone(),
-        out: out.to_path_buf(),
+        out: out.map(Path::to_path_buf),
+        task: Some(spec.task_file.clone()),
+        foxglove,
         parent_pid: Some(own_pid()),
         cpu,
     }
@@ -356,7 +364,12 @@ mod tests {
             panic!("not the controller")
         };
         assert_eq!(format!("{parsed:?}"), format!("{controller:?}"));
-        let recorder = super::recorder(&spec, Path::new("/tmp/r.mcap"), Some(0));
+        let recorder = super::recorder(
+            &spec,
+            Some(Path::new("/tmp/r.mcap")),
+            Some("127.0.0.1:8765".parse().unwrap()),
+            Some(0),
+        );
         let Command::Recorder(parsed) = through_cli(&recorder) else {
             panic!("not the recorder")
         };

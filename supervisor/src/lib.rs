@@ -32,6 +32,9 @@ use clap::{Parser, Subcommand};
 use runtime::ClockMode;
 use shared_types::schema::{default_task, load_task_file};
 
+/// Where `--foxglove` alone serves the live view: loopback only, Foxglove's usual port.
+pub const DEFAULT_FOXGLOVE_ADDRESS: &str = "127.0.0.1:8765";
+
 /// Exit code of a task that ran but failed (goal missed, action failed, fault).
 pub const EXIT_TASK_FAILED: u8 = 1;
 /// Exit code of bad input (unreadable or invalid task file, bad arguments).
@@ -102,6 +105,11 @@ pub enum Command {
         /// file or an earlier recording of this stack is written; anything else is refused.
         #[arg(long, num_args = 0..=1)]
         record: Option<Option<PathBuf>>,
+        /// Serve the run live to Foxglove over its WebSocket protocol on ADDR (alone:
+        /// 127.0.0.1:8765); open it in Foxglove with "Open connection", Foxglove WebSocket.
+        #[arg(long, value_name = "ADDR", num_args = 0..=1,
+              default_missing_value = DEFAULT_FOXGLOVE_ADDRESS)]
+        foxglove: Option<std::net::SocketAddr>,
         /// Print only the summary.
         #[arg(long)]
         quiet: bool,
@@ -133,7 +141,8 @@ pub enum Command {
         /// Where to write the figures (default: next to the recording).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// The task of the run, to mark the goal in the top view.
+        /// The task of the run, to mark the goal in the top view (default: the task the
+        /// recording holds).
         #[arg(long)]
         task: Option<PathBuf>,
         /// Replace figures that exist already (they are named after the recording).
@@ -239,9 +248,20 @@ fn plot(
     let stem = recorder::recording_stem(run);
     may_write(&plots::figure_paths(&out, &stem), force)?;
     let recording = recorder::read_run(run)?;
-    let options = match task {
-        Some(path) => plots::PlotOptions::for_task(&load_task_file(&path)?),
-        None => plots::PlotOptions::default(),
+    let options = match (task, &recording.task) {
+        (Some(path), _) => plots::PlotOptions::for_task(&load_task_file(&path)?),
+        // The recording's own task, as the recorder attached it.
+        (None, Some(text)) => {
+            let source = PathBuf::from(format!(
+                "{} (attached {})",
+                run.display(),
+                recorder::TASK_ATTACHMENT
+            ));
+            let task = shared_types::schema::parse_task(text, &source, None)
+                .map_err(|e| anyhow::anyhow!("the task attached to the recording: {e}"))?;
+            plots::PlotOptions::for_task(&task)
+        }
+        (None, None) => plots::PlotOptions::default(),
     };
     plots::plot_run_with(&recording, &out, &stem, &options)
 }
@@ -389,6 +409,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
             summary,
             cpu,
             record,
+            foxglove,
             plant,
             krc,
             robot,
@@ -447,6 +468,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 service_exe: None,
                 cpu,
                 record: None,
+                foxglove,
                 plant: run::PlantChoice::Sim,
                 start_step: std::time::Duration::from_secs_f64(start_timeout),
                 robot: robot.clone(),

@@ -37,6 +37,8 @@ pub struct RunOptions {
     pub cpu: Option<usize>,
     /// Record every topic to this MCAP file.
     pub record: Option<PathBuf>,
+    /// Serve the run live to Foxglove on this address.
+    pub foxglove: Option<std::net::SocketAddr>,
     /// Which plant runs the robot.
     pub plant: PlantChoice,
     /// Bound of each start-up step (recorder ready, first state, first command).
@@ -94,6 +96,11 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         task.task.name,
         options.clock.name()
     ));
+    if let Some(address) = options.foxglove {
+        reporter.line(&format!(
+            "live view: ws://{address} (Foxglove: Open connection, Foxglove WebSocket)"
+        ));
+    }
     let ending = supervise(&mut stack, task, options, &mut reporter)?;
 
     // Safe stop. In lockstep after a completed sequence the plant is frozen, waiting for the
@@ -149,7 +156,8 @@ pub(crate) fn remove_dead_nodes() {
     }
 }
 
-/// Launch the services of the run: the recorder first, if asked for, so that it sees the
+/// Launch the services of the run: the recorder first, if asked for (a recording or the live
+/// view), so that it sees the
 /// very first state; then the plant (the FRI driver before the emulator, which then sends to
 /// the port the driver bound); the controller last.
 pub(crate) fn launch(stack: &mut Stack, options: &RunOptions, exe: &Path) -> Result<()> {
@@ -164,9 +172,10 @@ pub(crate) fn launch(stack: &mut Stack, options: &RunOptions, exe: &Path) -> Res
             children::lockstep_placements(options.cpu.or_else(picked))
         }
     };
-    if let Some(path) = &options.record {
+    if options.record.is_some() || options.foxglove.is_some() {
         let cpu = children::recorder_cpu(placed.plant.cpu, &cpus);
-        stack.launch(exe, &children::recorder(&spec, path, cpu))?;
+        let recorder = children::recorder(&spec, options.record.as_deref(), options.foxglove, cpu);
+        stack.launch(exe, &recorder)?;
         if !recorder::wait_until_ready(&spec.instance, options.start_step)? {
             anyhow::bail!(
                 "the recorder did not come up within {} s",

@@ -501,8 +501,15 @@ fn moved_after_last_command(trace: &Path) -> Result<usize> {
             .with_context(|| format!("the trace has no column {name}"))
     };
     let seq_col = col("command_seq")?;
-    let command_cols = ["cmd_vx", "cmd_vy", "cmd_vz", "cmd_wx", "cmd_wy", "cmd_wz"]
-        .map(col)
+    let command_cols = [
+        "applied_twist.linear.x",
+        "applied_twist.linear.y",
+        "applied_twist.linear.z",
+        "applied_twist.angular.x",
+        "applied_twist.angular.y",
+        "applied_twist.angular.z",
+    ]
+    .map(col)
         .into_iter()
         .collect::<Result<Vec<_>>>()?;
     let rows: Vec<(i64, bool)> = lines
@@ -697,7 +704,9 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("soak-trace-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let trace = dir.join("t.csv");
-        let header = "cycle,status,command_seq,cmd_vx,cmd_vy,cmd_vz,cmd_wx,cmd_wy,cmd_wz";
+        let header = "seq,status,command_seq,applied_twist.linear.x,applied_twist.linear.y,\
+                      applied_twist.linear.z,applied_twist.angular.x,applied_twist.angular.y,\
+                      applied_twist.angular.z";
         let rows = [
             "0,0,1,0,0.05,0,0,0,0",
             "1,0,2,0,0.05,0,0,0,0",
@@ -713,7 +722,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(moved_after_last_command(&trace).unwrap(), 2);
-        std::fs::write(&trace, "cycle,status\n0,0\n").unwrap();
+        std::fs::write(&trace, "seq,status\n0,0\n").unwrap();
         assert!(moved_after_last_command(&trace)
             .unwrap_err()
             .to_string()

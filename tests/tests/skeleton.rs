@@ -104,6 +104,7 @@ fn two_stacks_run_at_the_same_time_without_interfering() {
                 service_exe: Some(exe.clone()),
                 cpu: None,
                 record: None,
+                foxglove: None,
                 plant: supervisor::run::PlantChoice::Sim,
                 start_step: supervisor::health::DEFAULT_START_STEP,
                 robot: Default::default(),

@@ -45,7 +45,16 @@ impl Channel {
         }
     }
 
-    /// The stack topic of this channel in `topics`; also the MCAP channel's topic.
+    /// How the stack buffers the topic: a cyclic stream or ordered events.
+    pub fn kind(self) -> runtime::ipc::TopicKind {
+        use runtime::ipc::TopicKind;
+        match self {
+            Channel::ActionCommand | Channel::ActionStatus => TopicKind::Ordered,
+            _ => TopicKind::Cyclic,
+        }
+    }
+
+    /// The stack topic of this channel in `topics` (the iceoryx2 service's name).
     pub fn topic(self, topics: &Topics) -> String {
         match self {
             Channel::RobotState => topics.robot_state(),

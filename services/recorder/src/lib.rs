@@ -2,18 +2,26 @@
 //!
 //! The recorder is a process of its own that only subscribes: it cannot slow the 1 kHz loop.
 //! Each topic becomes one MCAP channel with JSON messages and a JSON Schema, so Foxglove shows
-//! every field by name; log times are plant time. [`read_run`] loads a recording into the
-//! stack's message types, [`export_csv`] writes one CSV file per topic.
+//! every field by name, and a 3D view in Foxglove's well-known schemas (scene and frames)
+//! shows the table, the objects, the tool, the goal and the measured force. Topic names are
+//! stable (`/pushstack/...`), log times wall-clock, the task is attached. The same channels can
+//! be served live over Foxglove's WebSocket protocol (`--foxglove`). [`read_run`] loads a
+//! recording into the stack's message types, [`export_csv`] writes one CSV file per topic.
 
 mod channel;
+mod clock;
 mod csv;
 #[cfg(test)]
 mod every_form;
 mod json;
+mod live;
+mod out;
 mod ports;
+mod python;
 mod priority;
 mod read;
 mod record;
+mod scene;
 mod schema;
 mod sink;
 mod target;
@@ -27,10 +35,13 @@ use runtime::ipc::Liveness;
 
 pub use channel::Channel;
 pub use csv::{csv_path, csv_paths, export_csv};
+pub use out::{declarations, Declaration, Out, TOPIC_PREFIX};
+pub use python::python_layouts;
 pub use read::{read_run, Run};
-pub use record::{record, READY_ROLE, ROLE};
+pub use record::{record, record_with, Recording, READY_ROLE, ROLE};
+pub use scene::{object_frame, TCP_FRAME, VIEW_PERIOD_NS, WORLD_FRAME};
 pub use schema::{schema, MESSAGE_ENCODING, SCHEMA_ENCODING};
-pub use sink::RecordingStats;
+pub use sink::{RecordingStats, METADATA_NAME, TASK_ATTACHMENT};
 pub use target::{check_recording_path, recording_stem, LIBRARY};
 
 /// Command line of the recorder process.
@@ -45,7 +56,14 @@ pub struct RecorderArgs {
     pub instance: String,
     /// The MCAP file to write (replaced if it exists).
     #[arg(long)]
-    pub out: PathBuf,
+    pub out: Option<PathBuf>,
+    /// The task of the run (TOML, scene inline): attached to the recording, and the scene of
+    /// the 3D view.
+    #[arg(long)]
+    pub task: Option<PathBuf>,
+    /// Serve the run live to Foxglove's WebSocket protocol on this address (port 0: any).
+    #[arg(long)]
+    pub foxglove: Option<std::net::SocketAddr>,
     /// Stop when this process (the supervisor) is gone.
     #[arg(long)]
     pub parent_pid: Option<i32>,
@@ -59,7 +77,9 @@ impl RecorderArgs {
     pub fn to_args(&self) -> Vec<String> {
         runtime::service::CommandLine::default()
             .value("instance", &self.instance)
-            .value("out", self.out.display())
+            .option("out", self.out.as_ref().map(|p| p.display()))
+            .option("task", self.task.as_ref().map(|p| p.display()))
+            .option("foxglove", self.foxglove)
             .option("parent-pid", self.parent_pid)
             .option("cpu", self.cpu)
             .into_args()
@@ -88,9 +108,15 @@ pub fn main_with(args: RecorderArgs) -> Result<()> {
         tracing::warn!("delaying the start by {delay:?} ({START_DELAY_VAR} is set)");
         std::thread::sleep(delay);
     }
-    let stats = record(&args.instance, &args.out, runtime::signals::stop_requested)?;
+    let recording = Recording {
+        instance: args.instance.clone(),
+        out: args.out.clone(),
+        task: args.task.clone(),
+        live: args.foxglove,
+    };
+    let stats = record_with(&recording, runtime::signals::stop_requested)?;
     tracing::info!(
-        path = %stats.path.display(),
+        path = ?stats.path,
         states = stats.count(Channel::RobotState),
         commands = stats.count(Channel::TwistCommand),
         "recorded"
@@ -140,6 +166,8 @@ mod tests {
             "recorder",
             "--instance=i",
             "--out=/tmp/run.mcap",
+            "--task=/tmp/task.toml",
+            "--foxglove=127.0.0.1:8765",
             "--parent-pid=9",
             "--cpu=1",
         ]);

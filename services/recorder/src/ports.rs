@@ -10,7 +10,7 @@ use shared_types::{
     ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, Topics, TwistCommand,
 };
 
-use crate::channel::Sample;
+use crate::channel::{Channel, Sample};
 
 /// Every subscription of one instance.
 pub(crate) struct Ports {
@@ -39,8 +39,8 @@ impl Ports {
             commands: deep(node, &topics.twist_command())?,
             objects: deep(node, &topics.object_poses())?,
             links: deep(node, &topics.link_diagnostics())?,
-            actions: Inbox::open(node, &topics.action_command(), TopicKind::Ordered)?,
-            statuses: Inbox::open(node, &topics.action_status(), TopicKind::Ordered)?,
+            actions: Inbox::open(node, &topics.action_command(), Channel::ActionCommand.kind())?,
+            statuses: Inbox::open(node, &topics.action_status(), Channel::ActionStatus.kind())?,
             referring: Vec::with_capacity(2 * MAX_BUFFER),
         })
     }

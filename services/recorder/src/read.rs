@@ -10,12 +10,15 @@ use shared_types::{
 use crate::channel::Channel;
 use crate::json;
 use crate::schema::MESSAGE_ENCODING;
+use crate::sink::{METADATA_NAME, TASK_ATTACHMENT};
 
 /// A recorded run, message by message in the order recorded.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Run {
     /// The instance recorded, if the file names it.
     pub instance: Option<String>,
+    /// The task of the run as attached (TOML, its scene inline), if the file holds it.
+    pub task: Option<String>,
     /// One per plant cycle, in `seq` order.
     pub states: Vec<RobotState>,
     /// The controller's commands.
@@ -98,7 +101,35 @@ fn parse_run(bytes: &[u8]) -> Result<Run> {
         })?;
     }
     run.instance = instance_of(bytes);
+    run.task = task_of(bytes)?;
     Ok(run)
+}
+
+/// The task attached to the recording, if any. Read record by record rather than from the
+/// summary, so that a recording cut short (no summary) gives it too. Chunks are passed over
+/// without being decompressed.
+fn task_of(bytes: &[u8]) -> Result<Option<String>> {
+    let records =
+        mcap::read::LinearReader::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
+            .context("not an MCAP file")?;
+    for record in records {
+        let Ok(record) = record else {
+            // The messages were read already: a damaged tail leaves no task to find.
+            return Ok(None);
+        };
+        match record {
+            mcap::records::Record::Attachment { header, data, .. }
+                if header.name == TASK_ATTACHMENT =>
+            {
+                let text = String::from_utf8(data.into_owned())
+                    .context("the attached task is not UTF-8 text")?;
+                return Ok(Some(text));
+            }
+            mcap::records::Record::DataEnd(_) => return Ok(None),
+            _ => {}
+        }
+    }
+    Ok(None)
 }
 
 /// The instance named in the recording's metadata, if any.
@@ -106,7 +137,7 @@ fn instance_of(bytes: &[u8]) -> Option<String> {
     let summary = mcap::Summary::read(bytes).ok()??;
     summary.metadata_indexes.iter().find_map(|index| {
         let metadata = mcap::read::metadata(bytes, index).ok()?;
-        (metadata.name == "pushstack")
+        (metadata.name == METADATA_NAME)
             .then(|| metadata.metadata.get("instance").cloned())
             .flatten()
     })

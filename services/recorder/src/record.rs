@@ -9,19 +9,23 @@
 //! within the buffer's depth even for a lockstep plant running many times faster than real
 //! time.
 
-use std::path::Path;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
 use std::thread;
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use runtime::ipc::MAX_BUFFER;
+use shared_types::schema::{parse_task, ResolvedTask};
 use shared_types::{status, Topics};
 
 use crate::channel::Sample;
+use crate::live::LiveServer;
+use crate::out::{declarations, Deriver};
 use crate::ports::Ports;
 use crate::priority::ReaderPriority;
 use crate::sink::{McapSink, RecordingStats};
-use crate::writer::{self, Handoff};
+use crate::writer::{self, Handoff, Outputs};
 
 /// The role under which the recorder's ports live (`recorder@<instance>`).
 pub const ROLE: &str = "recorder";
@@ -56,17 +60,87 @@ enum End {
     Stopped,
 }
 
+/// What to record, and where to.
+#[derive(Debug, Clone, Default)]
+pub struct Recording {
+    /// The stack instance whose topics are recorded.
+    pub instance: String,
+    /// The MCAP file to write, if any.
+    pub out: Option<PathBuf>,
+    /// The task of the run: attached to the file, and the scene of the 3D view.
+    pub task: Option<PathBuf>,
+    /// Serve the run live to Foxglove on this address.
+    pub live: Option<SocketAddr>,
+}
+
 /// Record every topic of `instance` to `out` until `stop()` returns true or the plant's last
-/// state arrives. The file is finished properly either way. While it records, the node
-/// [`READY_ROLE`]`@instance` exists (see [`crate::wait_until_ready`]).
+/// state arrives (see [`record_with`]).
 pub fn record(instance: &str, out: &Path, stop: impl Fn() -> bool) -> Result<RecordingStats> {
+    let recording = Recording {
+        instance: instance.to_string(),
+        out: Some(out.to_path_buf()),
+        ..Default::default()
+    };
+    record_with(&recording, stop)
+}
+
+/// The task file's text and what it holds.
+fn load_task(path: &Path) -> Result<(String, ResolvedTask)> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read the task {}", path.display()))?;
+    let task = parse_task(&text, path, path.parent())
+        .map_err(|e| anyhow!("the task {} is not valid: {e}", path.display()))?;
+    Ok((text, task))
+}
+
+/// Record the topics of `recording.instance` to its file and serve them live, as asked, until
+/// `stop()` returns true or the plant's last state arrives. The file is finished properly
+/// either way. While it records, the node [`READY_ROLE`]`@instance` exists (see
+/// [`crate::wait_until_ready`]).
+pub fn record_with(recording: &Recording, stop: impl Fn() -> bool) -> Result<RecordingStats> {
+    let instance = recording.instance.as_str();
+    if recording.out.is_none() && recording.live.is_none() {
+        bail!("nothing to do: neither a file to record to nor a live view to serve");
+    }
+    let (task_text, task) = match &recording.task {
+        Some(path) => {
+            let (text, task) = load_task(path)?;
+            (Some(text), Some(task))
+        }
+        None => (None, None),
+    };
     let topics = Topics::new(instance);
     let node = runtime::ipc::node(ROLE, instance)?;
     let mut ports = Ports::open(&node, &topics)?;
-    let sink = McapSink::create(out, instance)?;
-    let (mut handoff, writer) = writer::spawn(sink)?;
+    let declared = declarations(instance)?;
+    let file = match &recording.out {
+        Some(path) => Some(McapSink::create(
+            path,
+            instance,
+            &declared,
+            task_text.as_deref(),
+        )?),
+        None => None,
+    };
+    let live = match recording.live {
+        Some(address) => {
+            let server = LiveServer::start(address, &declared)?;
+            tracing::info!(
+                "serving the run live to Foxglove on ws://{}",
+                server.address()
+            );
+            Some(server)
+        }
+        None => None,
+    };
+    let outputs = Outputs {
+        deriver: Deriver::new(task),
+        file,
+        live,
+    };
+    let (mut handoff, writer) = writer::spawn(outputs)?;
     let ready = runtime::ipc::node(READY_ROLE, instance)?;
-    tracing::info!(instance, out = %out.display(), "recording");
+    tracing::info!(instance, out = ?recording.out, live = ?recording.live, "recording");
 
     let end = {
         let _raised = ReaderPriority::raise();

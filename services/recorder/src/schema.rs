@@ -261,7 +261,7 @@ mod tests {
     #[test]
     fn the_schemas_describe_what_is_written_non_finite_numbers_included() {
         for sample in samples() {
-            let value: Value = serde_json::from_slice(&crate::sink::encode(&sample)).unwrap();
+            let value: Value = serde_json::from_slice(&crate::out::encode(&sample)).unwrap();
             let schema = schema(sample.channel());
             assert_eq!(schema["title"], sample.channel().schema_name());
             if let Some(problem) = mismatch(&schema, &value, sample.channel().leaf()) {
@@ -295,7 +295,7 @@ mod tests {
     fn a_value_the_schema_does_not_name_is_caught() {
         let schema = schema(Channel::TwistCommand);
         let written: Value =
-            serde_json::from_slice(&crate::sink::encode(&Sample::Command(Default::default())))
+            serde_json::from_slice(&crate::out::encode(&Sample::Command(Default::default())))
                 .unwrap();
         let mut extra = written.clone();
         extra["surprise"] = json!(1);

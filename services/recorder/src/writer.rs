@@ -14,6 +14,8 @@ use runtime::ipc::MAX_BUFFER;
 use shared_types::RobotState;
 
 use crate::channel::Sample;
+use crate::live::LiveServer;
+use crate::out::Deriver;
 use crate::priority;
 use crate::sink::{McapSink, RecordingStats};
 
@@ -61,9 +63,56 @@ fn touched_batch() -> Vec<Sample> {
     batch
 }
 
-/// Start the writing thread on `sink`. It ends, finishing the file, when the [`Handoff`] is
+/// Where the samples go: each is derived into its outgoing messages once, and those go to the
+/// file and to the live view alike.
+pub(crate) struct Outputs {
+    pub(crate) deriver: Deriver,
+    pub(crate) file: Option<McapSink>,
+    pub(crate) live: Option<LiveServer>,
+}
+
+impl Outputs {
+    fn write(&mut self, sample: &Sample) -> Result<()> {
+        let Outputs {
+            deriver,
+            file,
+            live,
+        } = self;
+        deriver.derive(sample, &mut |out, stamp, data| {
+            if let Some(live) = live {
+                live.write(out, stamp, data);
+            }
+            match file {
+                Some(file) => file.write(out, stamp, data),
+                None => Ok(()),
+            }
+        })
+    }
+
+    fn flush(&mut self) -> Result<()> {
+        self.file.as_mut().map_or(Ok(()), McapSink::flush)
+    }
+
+    /// Finish the file and stop the live view.
+    fn finish(self) -> Result<RecordingStats> {
+        let tally = self.deriver.tally().clone();
+        let path = self.file.as_ref().map(|f| f.path().to_path_buf());
+        let bytes = self.file.map_or(Ok(0), McapSink::finish)?;
+        drop(self.live);
+        Ok(RecordingStats {
+            path,
+            counts: tally.counts,
+            views: tally.views,
+            states_lost: tally.states_lost,
+            plant_time_ns: tally.plant_time_ns,
+            bytes,
+        })
+    }
+}
+
+/// Start the writing thread on `outputs`. It ends, finishing the file, when the [`Handoff`] is
 /// dropped.
-pub(crate) fn spawn(mut sink: McapSink) -> Result<(Handoff, JoinHandle<Result<RecordingStats>>)> {
+pub(crate) fn spawn(mut outputs: Outputs) -> Result<(Handoff, JoinHandle<Result<RecordingStats>>)> {
     let (full, batches) = mpsc::channel::<Vec<Sample>>();
     let (give_back, empty) = mpsc::channel::<Vec<Sample>>();
     for _ in 1..POOLED_BATCHES {
@@ -77,17 +126,17 @@ pub(crate) fn spawn(mut sink: McapSink) -> Result<(Handoff, JoinHandle<Result<Re
             let mut last_flush = Instant::now();
             for mut batch in batches {
                 for sample in &batch {
-                    sink.write(sample)?;
+                    outputs.write(sample)?;
                 }
                 batch.clear();
                 // The reader may be gone already; then the buffer is simply dropped.
                 let _ = give_back.send(batch);
                 if last_flush.elapsed() >= FLUSH_INTERVAL {
-                    sink.flush()?;
+                    outputs.flush()?;
                     last_flush = Instant::now();
                 }
             }
-            sink.finish()
+            outputs.finish()
         })
         .context("cannot start the recorder's writer thread")?;
     let handoff = Handoff {

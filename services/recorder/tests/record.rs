@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::thread;
 use std::time::Duration;
 
-use recorder::{Channel, RecordingStats};
+use recorder::{Channel, Out, RecordingStats};
 use runtime::ipc::{node, Outbox, TopicKind};
 use shared_types::{
     status, ActionCommand, ActionKind, ActionOutcome, ActionStatus, EndReason, Frame, ObjectPoses,
@@ -192,9 +192,9 @@ fn run_stack(stack: &Stack, cycles: u64, per_ms: u64, shut_down: bool) -> Sent {
 }
 
 struct FileContents {
-    /// topic -> (schema name, schema encoding, schema JSON, message encoding)
+    /// topic -> (schema name, schema encoding, schema JSON (null if not JSON), message encoding)
     channels: BTreeMap<String, (String, String, serde_json::Value, String)>,
-    /// topic -> (log time, JSON) per message, in file order
+    /// topic -> (log time, JSON (null if not JSON)) per message, in file order
     messages: BTreeMap<String, Vec<(u64, serde_json::Value)>>,
     summary: mcap::Summary,
 }
@@ -212,7 +212,11 @@ fn read_with_mcap(path: &Path) -> FileContents {
             (
                 schema.name.clone(),
                 schema.encoding.clone(),
-                serde_json::from_slice(&schema.data).unwrap(),
+                if schema.encoding == "jsonschema" {
+                    serde_json::from_slice(&schema.data).unwrap()
+                } else {
+                    serde_json::Value::Null
+                },
                 channel.message_encoding.clone(),
             ),
         );
@@ -220,7 +224,11 @@ fn read_with_mcap(path: &Path) -> FileContents {
     let mut messages: BTreeMap<String, Vec<(u64, serde_json::Value)>> = BTreeMap::new();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
-        let value = serde_json::from_slice(&message.data).unwrap();
+        let value = if message.channel.message_encoding == "json" {
+            serde_json::from_slice(&message.data).unwrap()
+        } else {
+            serde_json::Value::Null
+        };
         messages
             .entry(message.channel.topic.clone())
             .or_default()
@@ -238,6 +246,7 @@ fn a_recording_holds_every_message_sent_with_its_schema() {
     let inst = instance("all");
     let dir = scratch("all");
     let out = dir.join("run.mcap");
+    let before = std::time::SystemTime::now();
     let recording = start_recorder(&inst, &out, Arc::new(AtomicBool::new(false)));
 
     let node = node("plant", &inst).unwrap();
@@ -264,13 +273,17 @@ fn a_recording_holds_every_message_sent_with_its_schema() {
         stats.bytes as f64 / (CYCLES as f64 * 1e-3) / 1e3
     );
 
+    let after = std::time::SystemTime::now();
     let file = read_with_mcap(&out);
-    let topics = Topics::new(&inst);
+    let topic = |channel: Channel| Out::Topic(channel).topic();
     let expected: Vec<(String, &str)> = Channel::ALL
         .into_iter()
-        .map(|c| (c.topic(&topics), c.schema_name()))
+        .map(|c| (topic(c), c.schema_name()))
         .collect();
-    assert_eq!(file.channels.len(), expected.len());
+    // The stack's topics and the 3D view's scene and frames.
+    assert_eq!(file.channels.len(), expected.len() + 2);
+    assert_eq!(file.channels["/pushstack/scene"].0, "foxglove.SceneUpdate");
+    assert_eq!(file.channels["/pushstack/scene"].3, "protobuf");
     for (topic, schema_name) in &expected {
         let (name, encoding, schema, message_encoding) = &file.channels[topic];
         assert_eq!(name, schema_name);
@@ -279,19 +292,25 @@ fn a_recording_holds_every_message_sent_with_its_schema() {
         assert_eq!(schema["type"], "object");
         assert_eq!(schema["title"], *schema_name);
     }
-    let robot_state_schema = &file.channels[&topics.robot_state()].2;
+    let robot_state_schema = &file.channels[&topic(Channel::RobotState)].2;
     assert_eq!(
         robot_state_schema["properties"]["wrench"]["properties"]["force"]["properties"]["z"]
             ["type"],
         "number"
     );
 
-    // One state per cycle, no gaps, logged at plant time.
-    let states = &file.messages[&topics.robot_state()];
+    // One state per cycle, no gaps, logged at the wall clock's reading at plant time zero
+    // plus plant time.
+    let states = &file.messages[&topic(Channel::RobotState)];
     assert_eq!(states.len() as u64, CYCLES + 1);
+    let zero = states[0].0;
+    let unix_ns = |t: std::time::SystemTime| {
+        t.duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64
+    };
+    assert!(zero >= unix_ns(before) && zero <= unix_ns(after), "{zero}");
     for (i, (log_time, value)) in states[..CYCLES as usize].iter().enumerate() {
         assert_eq!(value["seq"], i as u64);
-        assert_eq!(*log_time, i as u64 * CYCLE_NS);
+        assert_eq!(*log_time - zero, i as u64 * CYCLE_NS);
     }
     assert_eq!(states.last().unwrap().1["seq"], CYCLES - 1);
     assert_eq!(states[0].1["applied_command_seq"], -1);
@@ -301,21 +320,27 @@ fn a_recording_holds_every_message_sent_with_its_schema() {
         true
     );
     // A command is logged at the time of the state it answers.
-    let commands = &file.messages[&topics.twist_command()];
+    let commands = &file.messages[&topic(Channel::TwistCommand)];
     assert_eq!(commands.len() as u64, CYCLES);
     for (log_time, value) in commands {
         let answers = value["answers_state"].as_u64().unwrap();
-        assert_eq!(*log_time, answers * CYCLE_NS);
+        assert_eq!(*log_time - zero, answers * CYCLE_NS);
     }
-    let statuses = &file.messages[&topics.action_status()];
+    let statuses = &file.messages[&topic(Channel::ActionStatus)];
     assert_eq!(statuses.len(), 6);
     assert_eq!(statuses[1].1["outcome_name"], "done");
-    assert_eq!(statuses[1].0, (CYCLES / 3 - 1) * CYCLE_NS);
+    assert_eq!(statuses[1].0 - zero, (CYCLES / 3 - 1) * CYCLE_NS);
     assert_eq!(
-        file.messages[&topics.action_command()][2].1["kind_name"],
+        file.messages[&topic(Channel::ActionCommand)][2].1["kind_name"],
         "push"
     );
-    assert_eq!(file.messages[&topics.object_poses()].len() as u64, CYCLES);
+    assert_eq!(file.messages[&topic(Channel::ObjectPoses)].len() as u64, CYCLES);
+    // The 3D view, every VIEW_PERIOD_NS of plant time and at the last state.
+    let scenes = &file.messages["/pushstack/scene"];
+    let period = recorder::VIEW_PERIOD_NS / CYCLE_NS;
+    assert_eq!(scenes.len() as u64, CYCLES.div_ceil(period) + 1);
+    assert_eq!(scenes[1].0 - zero, recorder::VIEW_PERIOD_NS);
+    assert_eq!(stats.views, scenes.len() as u64 * 2 + CYCLES.div_ceil(period));
     let stats_record = file.summary.stats.expect("statistics");
     assert_eq!(stats_record.message_count, stats.total());
 

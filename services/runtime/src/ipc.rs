@@ -95,13 +95,14 @@ pub const MAX_BUFFER: usize = 1024;
 
 impl TopicKind {
     /// The buffer of an ordinary subscriber.
-    fn buffer(self) -> usize {
+    pub fn buffer(self) -> usize {
         match self {
             TopicKind::Cyclic => 4,
             TopicKind::Ordered => 64,
         }
     }
-    fn history(self) -> usize {
+    /// How many of the newest samples a subscriber that joins late receives.
+    pub fn history(self) -> usize {
         match self {
             TopicKind::Cyclic => 1,
             TopicKind::Ordered => 16,
@@ -113,10 +114,15 @@ impl TopicKind {
 // and reports, the supervisor actions), and admitting exactly one makes that structural: a
 // second controller or plant started against a running instance cannot publish at all, so two
 // stacks can never drive one robot. Notifiers only wake receivers and keep some headroom.
-const MAX_PUBLISHERS: usize = 1;
-const MAX_NOTIFIERS: usize = 4;
-const MAX_SUBSCRIBERS: usize = 8;
-const MAX_NODES: usize = 32;
+/// Publishers per topic.
+pub const MAX_PUBLISHERS: usize = 1;
+/// Notifiers per topic's event service.
+pub const MAX_NOTIFIERS: usize = 4;
+/// Subscribers per topic, and listeners per topic's event service: the stack's own and a few
+/// more (a recorder, a Python program).
+pub const MAX_SUBSCRIBERS: usize = 8;
+/// Nodes per topic.
+pub const MAX_NODES: usize = 32;
 
 fn service_name(name: &str) -> Result<ServiceName> {
     ServiceName::new(name).with_context(|| format!("invalid service name `{name}`"))
