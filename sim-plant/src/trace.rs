@@ -4,9 +4,10 @@
 //! file is as exact as the numbers.
 //!
 //! A row is described like a message ([`shared_types::describe`]), out of the messages' own
-//! parts ([`Wrench`], [`Twist`]): its columns are its leaves, named compactly from the parts'
-//! short stems (`fx`, `cmd_vx`), so the header and every row come from one walk and cannot
-//! drift apart.
+//! parts ([`Wrench`], [`Twist`]): its columns are its leaves, named by their dotted paths as
+//! the recording's CSV export names them (`tcp_pose.position.x`, `wrench.force.y`), so the
+//! header and every row come from one walk and cannot drift apart, and a value has one name
+//! in a trace and in a recording.
 
 use std::io::Write;
 use std::path::Path;
@@ -14,7 +15,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use nalgebra::Isometry3;
 use runtime::gate::Admitted;
-use shared_types::describe::{self, Described, Entries, Leaf, Role};
+use shared_types::describe::{self, Described, Entries, Leaf, Role, VECTOR3};
 use shared_types::{Twist, Wrench};
 
 use crate::world::Sensed;
@@ -22,9 +23,8 @@ use crate::world::Sensed;
 /// Where the TCP is: position and yaw.
 #[derive(Debug, Clone, Copy, Default, Described)]
 struct TcpSite {
-    x: f64,
-    y: f64,
-    z: f64,
+    #[describe(axes = VECTOR3)]
+    position: [f64; 3],
     yaw: f64,
 }
 
@@ -36,23 +36,21 @@ struct ObjectSite {
     yaw: f64,
 }
 
-/// One cycle.
+/// One cycle. The names are the robot state's where the value is the same.
 #[derive(Debug, Clone, Copy, Default, Described)]
 struct Row {
-    cycle: u64,
-    #[describe(short = "tcp_")]
-    tcp: TcpSite,
+    /// The cycle: the seq of its robot state.
+    seq: u64,
+    tcp_pose: TcpSite,
     /// The sensed wrench, in the tool frame.
-    #[describe(short = "")]
     wrench: Wrench,
-    /// The twist applied.
-    #[describe(short = "cmd_")]
-    command: Twist,
+    /// The twist applied (after the gate and the protective limits).
+    applied_twist: Twist,
     status: u32,
     /// `seq` of the command applied (`u64::MAX`: none, written -1).
     #[describe(seq_or_none)]
     command_seq: u64,
-    #[describe(short = "obj_")]
+    /// The first object.
     object: ObjectSite,
 }
 
@@ -80,11 +78,11 @@ fn write_row(out: &mut impl Write, row: &Row) -> std::io::Result<()> {
     result
 }
 
-/// The header: every column's compact name.
+/// The header: every column's dotted name.
 fn header() -> String {
     let mut names = Vec::new();
     describe::leaves(&Row::default(), Entries::Valid, &mut |path, _, _| {
-        names.push(path.compact())
+        names.push(path.dotted())
     });
     names.join(",")
 }
@@ -128,18 +126,16 @@ impl Trace {
             yaw: yaw(&o),
         });
         self.rows.push(Row {
-            cycle,
-            tcp: TcpSite {
-                x: p.x,
-                y: p.y,
-                z: p.z,
+            seq: cycle,
+            tcp_pose: TcpSite {
+                position: [p.x, p.y, p.z],
                 yaw: yaw(&sensed.tcp),
             },
             wrench: Wrench {
                 force: sensed.force.into(),
                 torque: sensed.torque.into(),
             },
-            command: applied.twist,
+            applied_twist: applied.twist,
             status: applied.status,
             command_seq: applied.command_seq.unwrap_or(u64::MAX),
             object,
@@ -172,31 +168,34 @@ impl Trace {
 mod tests {
     use super::*;
 
-    // The header is part of the trace files compared byte for byte across revisions.
+    // The header is part of the trace files compared byte for byte across runs; its names
+    // are the recording's CSV export's where the value is the same.
     #[test]
-    fn the_header_is_the_one_traces_have_always_had() {
+    fn the_header_names_the_columns_as_the_csv_export_does() {
         assert_eq!(
             header(),
-            "cycle,tcp_x,tcp_y,tcp_z,tcp_yaw,fx,fy,fz,tx,ty,tz,cmd_vx,cmd_vy,cmd_vz,cmd_wx,cmd_wy,\
-             cmd_wz,status,command_seq,obj_x,obj_y,obj_yaw"
+            "seq,tcp_pose.position.x,tcp_pose.position.y,tcp_pose.position.z,tcp_pose.yaw,\
+             wrench.force.x,wrench.force.y,wrench.force.z,\
+             wrench.torque.x,wrench.torque.y,wrench.torque.z,\
+             applied_twist.linear.x,applied_twist.linear.y,applied_twist.linear.z,\
+             applied_twist.angular.x,applied_twist.angular.y,applied_twist.angular.z,\
+             status,command_seq,object.x,object.y,object.yaw"
         );
     }
 
     #[test]
     fn a_row_has_a_cell_under_every_column() {
         let row = Row {
-            cycle: 3,
-            tcp: TcpSite {
-                x: 0.5,
-                y: -0.25,
-                z: 0.0,
+            seq: 3,
+            tcp_pose: TcpSite {
+                position: [0.5, -0.25, 0.0],
                 yaw: 1.0,
             },
             wrench: Wrench {
                 force: [1.0, 2.0, 3.0],
                 torque: [4.0, 5.0, 6.0],
             },
-            command: Twist {
+            applied_twist: Twist {
                 linear: [0.125, 0.0, 0.0],
                 angular: [0.0, 0.0, -1.5],
             },

@@ -125,10 +125,14 @@ fn raise_and_reorient_run_as_data_in_the_action_sequence() {
         .collect();
     let col = |name: &str| last[header.iter().position(|h| *h == name).unwrap()];
     assert!(
-        (col("tcp_yaw").to_degrees() - 30.0).abs() < 1.0,
+        (col("tcp_pose.yaw").to_degrees() - 30.0).abs() < 1.0,
         "{}",
-        col("tcp_yaw")
+        col("tcp_pose.yaw")
     );
-    assert!(col("tcp_z") > 0.075, "{}", col("tcp_z"));
+    assert!(
+        col("tcp_pose.position.z") > 0.075,
+        "{}",
+        col("tcp_pose.position.z")
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

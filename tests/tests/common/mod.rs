@@ -465,6 +465,16 @@ impl TraceRow {
     }
 }
 
+/// The trace's columns of the applied twist, linear then angular.
+pub const TRACE_APPLIED_TWIST: [&str; 6] = [
+    "applied_twist.linear.x",
+    "applied_twist.linear.y",
+    "applied_twist.linear.z",
+    "applied_twist.angular.x",
+    "applied_twist.angular.y",
+    "applied_twist.angular.z",
+];
+
 /// Read a plant trace CSV.
 pub fn read_trace(path: &Path) -> Vec<TraceRow> {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -476,9 +486,15 @@ pub fn read_trace(path: &Path) -> Vec<TraceRow> {
             .position(|h| *h == name)
             .unwrap_or_else(|| panic!("no column {name}"))
     };
-    let tcp = ["tcp_x", "tcp_y", "tcp_z", "tcp_yaw"].map(col);
-    let command = ["cmd_vx", "cmd_vy", "cmd_vz", "cmd_wx", "cmd_wy", "cmd_wz"].map(col);
-    let (c_cycle, c_status, c_seq) = (col("cycle"), col("status"), col("command_seq"));
+    let tcp = [
+        "tcp_pose.position.x",
+        "tcp_pose.position.y",
+        "tcp_pose.position.z",
+        "tcp_pose.yaw",
+    ]
+    .map(col);
+    let command = TRACE_APPLIED_TWIST.map(col);
+    let (c_cycle, c_status, c_seq) = (col("seq"), col("status"), col("command_seq"));
     lines
         .filter(|l| !l.starts_with('#'))
         .map(|l| {
