@@ -48,7 +48,8 @@ async def main(url, wanted, timeout):
                 break
             try:
                 frame = await asyncio.wait_for(socket.recv(), deadline - time.monotonic())
-            except asyncio.TimeoutError:
+            except (asyncio.TimeoutError, websockets.ConnectionClosed):
+                # The time is up, or the run ended and the server closed the connection.
                 break
             if isinstance(frame, str):
                 message = json.loads(frame)
