@@ -386,7 +386,10 @@ fn run_stack(
         let cpu = children::recorder_cpu(cores.plant, &runtime::rt::allowed_cpus());
         stack.launch(exe, &children::recorder(&spec, None, Some(address), cpu))?;
         if !recorder::wait_until_ready(&spec.instance, STARTUP)? {
-            bail!("the live view did not come up within {} s", STARTUP.as_secs());
+            bail!(
+                "the live view did not come up within {} s",
+                STARTUP.as_secs()
+            );
         }
         notes.push(format!("served live to Foxglove on ws://{address}"));
     }

@@ -510,8 +510,8 @@ fn moved_after_last_command(trace: &Path) -> Result<usize> {
         "applied_twist.angular.z",
     ]
     .map(col)
-        .into_iter()
-        .collect::<Result<Vec<_>>>()?;
+    .into_iter()
+    .collect::<Result<Vec<_>>>()?;
     let rows: Vec<(i64, bool)> = lines
         .map(|line| {
             let f: Vec<&str> = line.split(',').collect();

@@ -53,7 +53,12 @@ fn a_recording_holds_the_3d_view_with_epoch_times_stable_topics_and_its_task() {
     // that keeps up (however loaded the machine) and a run with a force to show.
     let mut run = LiveRun::start(
         "foxglove-recorded",
-        &["--clock", "realtime", "--record", recording.to_str().unwrap()],
+        &[
+            "--clock",
+            "realtime",
+            "--record",
+            recording.to_str().unwrap(),
+        ],
     );
     let touched = run.wait_for_line("reach done", Duration::from_secs(20));
     common::signal(run.child.id() as i32, libc::SIGINT);
@@ -69,9 +74,17 @@ fn a_recording_holds_the_3d_view_with_epoch_times_stable_topics_and_its_task() {
     let channels = &found["channels"];
     for (topic, schema, encoding) in [
         ("/pushstack/scene", "foxglove.SceneUpdate", "protobuf"),
-        ("/pushstack/transforms", "foxglove.FrameTransforms", "protobuf"),
+        (
+            "/pushstack/transforms",
+            "foxglove.FrameTransforms",
+            "protobuf",
+        ),
         ("/pushstack/robot_state", "pushstack.RobotState.v4", "json"),
-        ("/pushstack/twist_command", "pushstack.TwistCommand.v4", "json"),
+        (
+            "/pushstack/twist_command",
+            "pushstack.TwistCommand.v4",
+            "json",
+        ),
     ] {
         assert_eq!(channels[topic]["schema"], schema, "{topic}");
         assert_eq!(channels[topic]["message_encoding"], encoding, "{topic}");
@@ -81,7 +94,11 @@ fn a_recording_holds_the_3d_view_with_epoch_times_stable_topics_and_its_task() {
         .as_str()
         .expect("the instance is in the metadata");
     assert!(
-        channels.as_object().unwrap().keys().all(|t| !t.contains(instance)),
+        channels
+            .as_object()
+            .unwrap()
+            .keys()
+            .all(|t| !t.contains(instance)),
         "no topic names the instance"
     );
 
@@ -93,7 +110,10 @@ fn a_recording_holds_the_3d_view_with_epoch_times_stable_topics_and_its_task() {
     }
     expected.push("force".into());
     assert_eq!(found["scene_ids"], serde_json::json!(expected));
-    assert!(found["force_arrows"].as_u64().unwrap() > 0, "a push shows a force");
+    assert!(
+        found["force_arrows"].as_u64().unwrap() > 0,
+        "a push shows a force"
+    );
     let frames = found["frames"].as_array().unwrap();
     assert!(frames.contains(&serde_json::json!(["world", "tcp"])));
     let object = recorder::object_frame(&task.scene().objects[0].name);
@@ -169,7 +189,10 @@ fn the_live_server_serves_robot_states_and_the_scene_to_a_websocket_client() {
         .port();
     let address = format!("127.0.0.1:{port}");
     let started = unix_now_ns();
-    let run = LiveRun::start("foxglove-live", &["--clock", "realtime", "--foxglove", &address]);
+    let run = LiveRun::start(
+        "foxglove-live",
+        &["--clock", "realtime", "--foxglove", &address],
+    );
     let found = python_json(
         "foxglove_client.py",
         &[&format!("ws://{address}"), "50", "20"],
@@ -181,8 +204,7 @@ fn the_live_server_serves_robot_states_and_the_scene_to_a_websocket_client() {
     assert_eq!(found["subprotocol"], "foxglove.sdk.v1");
     let channels = &found["channels"];
     assert_eq!(
-        channels["/pushstack/scene"]["schema"],
-        "foxglove.SceneUpdate",
+        channels["/pushstack/scene"]["schema"], "foxglove.SceneUpdate",
         "{found:#}"
     );
     assert_eq!(

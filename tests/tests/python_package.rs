@@ -19,7 +19,11 @@ fn package_dir() -> PathBuf {
 fn python_with_package(script: &str) -> Command {
     let mut command = Command::new(python::interpreter());
     command
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("python").join(script))
+        .arg(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("python")
+                .join(script),
+        )
         .env("PYTHONPATH", package_dir());
     command
 }
@@ -118,7 +122,10 @@ fn python_reads_live_states_and_loads_the_recording_as_the_stack_wrote_them() {
         rust.states.iter().map(f).collect()
     };
     assert_eq!(column("seq"), of(|s| s.seq as f64));
-    assert_eq!(column("tcp_pose.position.x"), of(|s| s.tcp_pose.position[0]));
+    assert_eq!(
+        column("tcp_pose.position.x"),
+        of(|s| s.tcp_pose.position[0])
+    );
     assert_eq!(column("wrench.force.y"), of(|s| s.wrench.force[1]));
     assert_eq!(column("time_s"), of(|s| s.stamp_ns as f64 * 1e-9));
     // The columns are those of `supervisor csv`.

@@ -258,7 +258,10 @@ mod tests {
         let a = declarations("one").unwrap();
         let b = declarations("two").unwrap();
         let topics: Vec<&str> = a.iter().map(|(_, d)| d.topic.as_str()).collect();
-        assert_eq!(topics, b.iter().map(|(_, d)| d.topic.as_str()).collect::<Vec<_>>());
+        assert_eq!(
+            topics,
+            b.iter().map(|(_, d)| d.topic.as_str()).collect::<Vec<_>>()
+        );
         assert!(topics.contains(&"/pushstack/robot_state"));
         let mut unique = topics.clone();
         unique.dedup();
@@ -267,7 +270,10 @@ mod tests {
         assert_eq!(scene.schema.name, "foxglove.SceneUpdate");
         assert_eq!(scene.message_encoding, "protobuf");
         let state = &a[0].1;
-        assert_eq!(state.metadata["iceoryx2_service"], "pushstack/one/robot_state");
+        assert_eq!(
+            state.metadata["iceoryx2_service"],
+            "pushstack/one/robot_state"
+        );
     }
 
     #[test]
@@ -289,11 +295,7 @@ mod tests {
         let outs: Vec<Out> = sent.iter().map(|s| s.0).collect();
         assert_eq!(
             outs,
-            [
-                Out::Topic(Channel::RobotState),
-                Out::Scene,
-                Out::Transforms
-            ]
+            [Out::Topic(Channel::RobotState), Out::Scene, Out::Transforms]
         );
         assert!(sent.iter().all(|s| s.1 >= before && s.1 == sent[0].1));
         assert!(sent.iter().all(|s| s.2 > 0));

@@ -39,7 +39,11 @@ impl Ports {
             commands: deep(node, &topics.twist_command())?,
             objects: deep(node, &topics.object_poses())?,
             links: deep(node, &topics.link_diagnostics())?,
-            actions: Inbox::open(node, &topics.action_command(), Channel::ActionCommand.kind())?,
+            actions: Inbox::open(
+                node,
+                &topics.action_command(),
+                Channel::ActionCommand.kind(),
+            )?,
             statuses: Inbox::open(node, &topics.action_status(), Channel::ActionStatus.kind())?,
             referring: Vec::with_capacity(2 * MAX_BUFFER),
         })

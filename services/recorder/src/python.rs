@@ -7,7 +7,9 @@
 
 use std::fmt::Write;
 
-use runtime::ipc::{TopicKind, MAX_BUFFER, MAX_NODES, MAX_NOTIFIERS, MAX_PUBLISHERS, MAX_SUBSCRIBERS};
+use runtime::ipc::{
+    TopicKind, MAX_BUFFER, MAX_NODES, MAX_NOTIFIERS, MAX_PUBLISHERS, MAX_SUBSCRIBERS,
+};
 use shared_types::describe::{Field, Record, Role, Shape};
 use shared_types::LAYOUT_VERSION;
 
@@ -52,7 +54,12 @@ fn class(out: &mut String, record: &Record, type_name: Option<&str>) {
     }
     let _ = writeln!(out, "    _fields_ = [");
     for field in record.fields {
-        let _ = writeln!(out, "        ({}, {}),", python_str(field.name), ctype(field));
+        let _ = writeln!(
+            out,
+            "        ({}, {}),",
+            python_str(field.name),
+            ctype(field)
+        );
     }
     let _ = writeln!(out, "    ]");
     let _ = writeln!(out, "    SIZE = {}", record.size);

@@ -109,9 +109,11 @@ fn parse_run(bytes: &[u8]) -> Result<Run> {
 /// summary, so that a recording cut short (no summary) gives it too. Chunks are passed over
 /// without being decompressed.
 fn task_of(bytes: &[u8]) -> Result<Option<String>> {
-    let records =
-        mcap::read::LinearReader::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
-            .context("not an MCAP file")?;
+    let records = mcap::read::LinearReader::new_with_options(
+        bytes,
+        mcap::read::Options::IgnoreEndMagic.into(),
+    )
+    .context("not an MCAP file")?;
     for record in records {
         let Ok(record) = record else {
             // The messages were read already: a damaged tail leaves no task to find.

@@ -7,8 +7,8 @@
 //! (and at the plant's last state, so that the final pose is shown).
 
 use foxglove::messages::{
-    ArrowPrimitive, Color, CubePrimitive, CylinderPrimitive, FrameTransform, FrameTransforms,
-    Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3,
+    ArrowPrimitive, Color, CubePrimitive, CylinderPrimitive, FrameTransform, FrameTransforms, Pose,
+    Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3,
 };
 use shared_types::schema::{ResolvedTask, Shape};
 use shared_types::{status, Frame, ObjectPoses, RobotState};
@@ -329,8 +329,8 @@ mod tests {
             [-0.48, 0.6, 0.64],
         ] {
             let turned = rotate(&x_axis_to(u), [1.0, 0.0, 0.0]);
-            for axis in 0..3 {
-                assert!((turned[axis] - u[axis]).abs() < 1e-12, "{u:?} -> {turned:?}");
+            for (got, want) in turned.iter().zip(u) {
+                assert!((got - want).abs() < 1e-12, "{u:?} -> {turned:?}");
             }
         }
     }
@@ -359,7 +359,10 @@ mod tests {
         let tcp = &frames.transforms[0];
         assert_eq!(tcp.child_frame_id, TCP_FRAME);
         assert_eq!(tcp.translation.unwrap().y, 0.2);
-        assert_eq!(tcp.timestamp, Some(Timestamp::new(1_700_000_000, 123_456_789)));
+        assert_eq!(
+            tcp.timestamp,
+            Some(Timestamp::new(1_700_000_000, 123_456_789))
+        );
         // The next update is a view period of plant time later.
         state.stamp_ns = VIEW_PERIOD_NS - 1;
         assert!(view.on_state(&state, 0).is_none());

@@ -334,13 +334,19 @@ fn a_recording_holds_every_message_sent_with_its_schema() {
         file.messages[&topic(Channel::ActionCommand)][2].1["kind_name"],
         "push"
     );
-    assert_eq!(file.messages[&topic(Channel::ObjectPoses)].len() as u64, CYCLES);
+    assert_eq!(
+        file.messages[&topic(Channel::ObjectPoses)].len() as u64,
+        CYCLES
+    );
     // The 3D view, every VIEW_PERIOD_NS of plant time and at the last state.
     let scenes = &file.messages["/pushstack/scene"];
     let period = recorder::VIEW_PERIOD_NS / CYCLE_NS;
     assert_eq!(scenes.len() as u64, CYCLES.div_ceil(period) + 1);
     assert_eq!(scenes[1].0 - zero, recorder::VIEW_PERIOD_NS);
-    assert_eq!(stats.views, scenes.len() as u64 * 2 + CYCLES.div_ceil(period));
+    assert_eq!(
+        stats.views,
+        scenes.len() as u64 * 2 + CYCLES.div_ceil(period)
+    );
     let stats_record = file.summary.stats.expect("statistics");
     assert_eq!(stats_record.message_count, stats.total());
 
