@@ -28,9 +28,16 @@ fn main() -> Result<()> {
             .position(|h| *h == name)
             .context(name.to_string())
     };
-    let yaw = col("tcp_yaw")?;
-    let command = ["cmd_vx", "cmd_vy", "cmd_vz", "cmd_wx", "cmd_wy", "cmd_wz"]
-        .map(col)
+    let yaw = col("tcp_pose.yaw")?;
+    let command = [
+        "applied_twist.linear.x",
+        "applied_twist.linear.y",
+        "applied_twist.linear.z",
+        "applied_twist.angular.x",
+        "applied_twist.angular.y",
+        "applied_twist.angular.z",
+    ]
+    .map(col)
         .into_iter()
         .collect::<Result<Vec<_>>>()?;
     // The commands in the world frame, as the plant applies them.
