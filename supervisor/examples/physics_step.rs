@@ -38,8 +38,8 @@ fn main() -> Result<()> {
         "applied_twist.angular.z",
     ]
     .map(col)
-        .into_iter()
-        .collect::<Result<Vec<_>>>()?;
+    .into_iter()
+    .collect::<Result<Vec<_>>>()?;
     // The commands in the world frame, as the plant applies them.
     let mut twists = Vec::new();
     for line in lines {
