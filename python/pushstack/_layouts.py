@@ -8,7 +8,7 @@ writes it, and the same test fails while it differs. Do not edit.
 import ctypes
 from collections import namedtuple
 
-LAYOUT_VERSION = 4
+LAYOUT_VERSION = 5
 
 
 class Pose(ctypes.Structure):
@@ -84,7 +84,7 @@ class RobotState(ctypes.Structure):
     UNRECORDED = ("sent_ns",)
     SEQ_OR_NONE = ("applied_command_seq",)
     COUNTED = {}
-    TYPE_NAME = "pushstack.RobotState.v4"
+    TYPE_NAME = "pushstack.RobotState.v5"
 
     @classmethod
     def type_name(cls):
@@ -110,7 +110,7 @@ class TwistCommand(ctypes.Structure):
     UNRECORDED = ("state_received_ns", "sent_ns",)
     SEQ_OR_NONE = ()
     COUNTED = {}
-    TYPE_NAME = "pushstack.TwistCommand.v4"
+    TYPE_NAME = "pushstack.TwistCommand.v5"
 
     @classmethod
     def type_name(cls):
@@ -161,7 +161,7 @@ class ActionCommand(ctypes.Structure):
     UNRECORDED = ()
     SEQ_OR_NONE = ()
     COUNTED = {}
-    TYPE_NAME = "pushstack.ActionCommand.v4"
+    TYPE_NAME = "pushstack.ActionCommand.v5"
 
     @classmethod
     def type_name(cls):
@@ -180,14 +180,16 @@ class ActionStatus(ctypes.Structure):
         ("max_force", ctypes.c_double),
         ("max_torque_z", ctypes.c_double),
         ("travelled", ctypes.c_double),
+        ("align_switches", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
         ("detail", ctypes.c_uint8 * 32),
     ]
-    SIZE = 80
+    SIZE = 88
     COMPONENTS = {}
-    UNRECORDED = ()
+    UNRECORDED = ("reserved",)
     SEQ_OR_NONE = ()
     COUNTED = {}
-    TYPE_NAME = "pushstack.ActionStatus.v4"
+    TYPE_NAME = "pushstack.ActionStatus.v5"
 
     @classmethod
     def type_name(cls):
@@ -210,7 +212,7 @@ class ObjectPoses(ctypes.Structure):
     UNRECORDED = ("reserved",)
     SEQ_OR_NONE = ()
     COUNTED = {"poses": "count"}
-    TYPE_NAME = "pushstack.ObjectPoses.v4"
+    TYPE_NAME = "pushstack.ObjectPoses.v5"
 
     @classmethod
     def type_name(cls):
@@ -242,7 +244,7 @@ class LinkDiagnostics(ctypes.Structure):
     UNRECORDED = ("reserved",)
     SEQ_OR_NONE = ()
     COUNTED = {}
-    TYPE_NAME = "pushstack.LinkDiagnostics.v4"
+    TYPE_NAME = "pushstack.LinkDiagnostics.v5"
 
     @classmethod
     def type_name(cls):

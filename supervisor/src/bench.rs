@@ -892,6 +892,7 @@ mod tests {
             "--instance=i",
             "--ports=5000,5001",
             "--parent-pid=12",
+            "--foxglove=127.0.0.1:8765",
         ]);
         runtime::service::check_round_trip(&[every_flag], |b| b.args.to_args()).unwrap();
     }

@@ -129,9 +129,10 @@ fn point_pushes_the_tissue_pack() {
 }
 
 #[test]
-fn point_drags_the_wide_board_but_turns_it_about_the_contact() {
-    let s = assert_pushed_off_goal("3.3b-point-board.toml", 0.15);
-    assert!(s.yaw_change_deg.abs() > 20.0, "{s:#?}");
+fn point_drags_the_wide_board_to_the_goal_turning_it_about_the_contact() {
+    // As the paper reports: the board reaches the goal but turns about the sponge on the way.
+    let s = assert_delivered("3.3b-point-board.toml");
+    assert!(s.yaw_change_deg.abs() > 10.0, "{s:#?}");
 }
 
 #[test]

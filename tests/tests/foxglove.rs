@@ -4,6 +4,8 @@
 
 mod common;
 
+use shared_types::messages::LAYOUT_VERSION;
+
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
@@ -79,13 +81,14 @@ fn a_recording_holds_the_3d_view_with_epoch_times_stable_topics_and_its_task() {
             "foxglove.FrameTransforms",
             "protobuf",
         ),
-        ("/pushstack/robot_state", "pushstack.RobotState.v4", "json"),
+        ("/pushstack/robot_state", "pushstack.RobotState.v{}", "json"),
         (
             "/pushstack/twist_command",
-            "pushstack.TwistCommand.v4",
+            "pushstack.TwistCommand.v{}",
             "json",
         ),
     ] {
+        let schema = schema.replace("{}", &LAYOUT_VERSION.to_string());
         assert_eq!(channels[topic]["schema"], schema, "{topic}");
         assert_eq!(channels[topic]["message_encoding"], encoding, "{topic}");
     }
@@ -213,7 +216,7 @@ fn the_live_server_serves_robot_states_and_the_scene_to_a_websocket_client() {
     );
     assert_eq!(
         channels["/pushstack/robot_state"]["schema"],
-        "pushstack.RobotState.v4"
+        format!("pushstack.RobotState.v{LAYOUT_VERSION}")
     );
     let states = found["states"].as_array().unwrap();
     assert_eq!(states.len(), 50, "{found:#}");

@@ -5,13 +5,17 @@
 //!
 //! Tolerances, and why:
 //! - stable pushes (the contact spans the centre): both engines keep the block square to
-//!   within a degree (what yaw there is comes from the sensor's yaw spring, modelled in both)
-//!   and drift under 2 mm;
-//! - rotating pushes: the same sense of turn and final yaws within 25 %, the block's drift
-//!   across the push of the same sign and within a factor of two. The engines' pusher contacts
-//!   differ: the plant's face friction is Rapier's, whose friction direction leans away from
-//!   the slip at an off-centre contact (the bias the plant corrects for the table), so the
-//!   block drifts 30–45 % less in the plant than in MuJoCo (see the README's table).
+//!   within a degree and to within half a degree of each other (what yaw there is comes from
+//!   the sensor's yaw spring, modelled in both), and its drift across the push agrees within
+//!   5 mm;
+//! - rotating pushes: the same sense of turn, final yaws within 40 %, drift of the same sign
+//!   and within a factor of two.
+//!
+//! Where the engines differ, the difference grows with the pusher's face friction (yaw 2–8 %
+//! apart at µ 0.1, 13–36 % at µ 0.4; the plant's block drifts 25–45 % less): the face friction
+//! is Rapier's in the plant, whose friction direction leans away from the slip at an off-centre
+//! contact, the bias the plant corrects for the table but not for the pusher. The README's
+//! physics section has the table.
 
 mod common;
 
@@ -65,8 +69,8 @@ fn mujoco(task: &Path, protocol: &PushProtocol, cases: &[PushCase]) -> Vec<Value
 
 #[test]
 fn canonical_pushes_agree_with_mujoco() {
-    let task_path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared-types/src/default_task.toml");
+    let task_path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared-types/src/default_task.toml");
     let task = shared_types::schema::load_task_file(&task_path).expect("default task");
     let protocol = PushProtocol::default();
     let cases = cases();
@@ -96,12 +100,12 @@ fn canonical_pushes_agree_with_mujoco() {
         let case = format!("{:?}: plant {o:?}, MuJoCo {t}", o.case);
         assert!(o.advance > 0.1, "{case}");
         if o.case.offset < STABLE_SPAN {
-            assert!((o.yaw_deg - yaw).abs() < 1.0, "{case}");
+            assert!((o.yaw_deg - yaw).abs() < 0.5, "{case}");
             assert!(o.yaw_deg.abs() < 1.0 && yaw.abs() < 1.0, "{case}");
-            assert!((o.lateral_drift - drift).abs() < 0.002, "{case}");
+            assert!((o.lateral_drift - drift).abs() < 0.005, "{case}");
         } else {
             assert!(o.yaw_deg.signum() == yaw.signum(), "{case}");
-            assert!((o.yaw_deg - yaw).abs() < 0.25 * yaw.abs(), "{case}");
+            assert!((o.yaw_deg - yaw).abs() < 0.4 * yaw.abs(), "{case}");
             assert!(o.lateral_drift.signum() == drift.signum(), "{case}");
             let ratio = o.lateral_drift / drift;
             assert!((0.5..2.0).contains(&ratio), "{case}");

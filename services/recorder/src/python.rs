@@ -220,6 +220,9 @@ mod tests {
         assert!(at("Pose") < at("RobotState"));
         assert!(at("ProtectiveStop") < at("RobotState"));
         assert_eq!(text.matches("class Pose(").count(), 1);
-        assert!(text.contains("TYPE_NAME = \"pushstack.RobotState.v4\""));
+        assert!(text.contains(&format!(
+            "TYPE_NAME = \"pushstack.RobotState.v{}\"",
+            shared_types::messages::LAYOUT_VERSION
+        )));
     }
 }
