@@ -2,7 +2,8 @@
 //! side by side, and what a physics step costs with each (same scene, interleaved blocks):
 //!
 //! ```sh
-//! cargo run --release -p sim-plant --example physics_figures
+//! cargo run --release -p sim-plant --example physics_figures              # everything
+//! cargo run --release -p sim-plant --example physics_figures -- --step-cost # the cost only
 //! ```
 
 use nalgebra::Vector3;
@@ -21,6 +22,10 @@ const MODELS: [TableFriction; 2] = [TableFriction::Rapier, TableFriction::Planar
 
 fn main() {
     println!("| check | Rapier's friction | the plant's |\n|---|---|---|");
+    if std::env::args().any(|a| a == "--step-cost") {
+        step_cost();
+        return;
+    }
     for heading in [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0] {
         let [r, p] = MODELS.map(|m| slide(&with(m), heading, 0.5, 0.06));
         println!(

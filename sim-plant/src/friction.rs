@@ -17,7 +17,7 @@
 //! (up to the bound) whatever the push. Solved by block Gauss–Seidel over the points, each
 //! point's disc-constrained step exact.
 
-use nalgebra::{Matrix2, Vector2, Vector3};
+use nalgebra::{Matrix2, SymmetricEigen, Vector2, Vector3, U2};
 
 /// A point where the object rests on the table.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,11 +46,11 @@ pub struct FrictionStep {
     pub impulses: Vec<Vector2<f64>>,
 }
 
-/// Sweeps over the support points; a sliding or sticking block converges in a few.
+/// At most this many sweeps over the support points; a sliding or sticking block converges in
+/// a few, and the sweeps stop when no impulse changes any more.
 const SWEEPS: usize = 24;
-/// Bisection steps of one point's disc-constrained solve: far below f64 resolution of the
-/// impulses that matter.
-const BISECTIONS: usize = 60;
+/// Newton steps of one point's disc-constrained solve (it converges in a handful).
+const NEWTON_STEPS: usize = 30;
 
 /// The velocity of a support point for a planar body velocity.
 fn point_velocity(velocity: &Vector3<f64>, offset: &Vector2<f64>) -> Vector2<f64> {
@@ -82,31 +82,38 @@ fn point_compliance(body: &PlanarInertia, offset: &Vector2<f64>) -> Matrix2<f64>
 
 /// The impulse `q` with `|q| <= bound` that minimises `½ qᵀ K q + qᵀ b`: the point's velocity
 /// after it, `b + K q`, is zero when the bound allows, else opposite to `q` (the KKT condition
-/// `(K + ν I) q = -b`, solved for the multiplier ν by bisection).
-fn disc_step(k: &Matrix2<f64>, b: &Vector2<f64>, bound: f64) -> Vector2<f64> {
+/// `(K + ν I) q = -b`). In K's eigenbasis `|q(ν)|² = Σ b_j² / (k_j + ν)²`; the multiplier ν
+/// comes from Newton's method on `1/|q(ν)| = 1/bound`, which is nearly linear in ν and so
+/// converges in a few steps.
+fn disc_step(eigen: &SymmetricEigen<f64, U2>, b: &Vector2<f64>, bound: f64) -> Vector2<f64> {
     if bound <= 0.0 || b.norm() == 0.0 {
         return Vector2::zeros();
     }
-    let solve = |nu: f64| -> Vector2<f64> {
-        let m = k + Matrix2::identity() * nu;
-        m.try_inverse()
-            .map_or_else(Vector2::zeros, |inv| -(inv * b))
-    };
-    let free = solve(0.0);
+    let (k1, k2) = (eigen.eigenvalues[0], eigen.eigenvalues[1]);
+    let (e1, e2) = (eigen.eigenvectors.column(0), eigen.eigenvectors.column(1));
+    let (b1, b2) = (e1.dot(b), e2.dot(b));
+    let q = |nu: f64| -> Vector2<f64> { -(e1 * (b1 / (k1 + nu)) + e2 * (b2 / (k2 + nu))) };
+    let free = q(0.0);
     if free.norm() <= bound {
         return free;
     }
-    // |q(ν)| falls as ν grows; at ν = |b| / bound it is already within the bound.
-    let (mut lo, mut hi) = (0.0, b.norm() / bound);
-    for _ in 0..BISECTIONS {
-        let mid = 0.5 * (lo + hi);
-        if solve(mid).norm() > bound {
-            lo = mid;
-        } else {
-            hi = mid;
+    let mut nu = 0.0f64;
+    for _ in 0..NEWTON_STEPS {
+        let (d1, d2) = (k1 + nu, k2 + nu);
+        let norm2 = (b1 / d1).powi(2) + (b2 / d2).powi(2);
+        let norm = norm2.sqrt();
+        // d|q|/dν = -(Σ b_j² / d_j³) / |q|
+        let slope = -((b1 * b1) / (d1 * d1 * d1) + (b2 * b2) / (d2 * d2 * d2)) / norm;
+        let residual = 1.0 / norm - 1.0 / bound;
+        let derivative = -slope / norm2;
+        let next = (nu - residual / derivative).max(0.0);
+        if (next - nu).abs() <= 1e-14 * (1.0 + nu) {
+            nu = next;
+            break;
         }
+        nu = next;
     }
-    let q = solve(hi);
+    let q = q(nu);
     // Land exactly on the disc's edge: the friction of a sliding point is µ λ_n.
     q * (bound / q.norm())
 }
@@ -123,20 +130,28 @@ pub fn solve(
         .iter()
         .map(|s| point_compliance(body, &s.offset))
         .collect();
+    let eigens: Vec<SymmetricEigen<f64, U2>> =
+        compliances.iter().map(|k| k.symmetric_eigen()).collect();
     let mut impulses = vec![Vector2::zeros(); supports.len()];
     let mut v = velocity;
+    let scale: f64 = supports
+        .iter()
+        .map(|s| mu * s.normal_impulse.max(0.0))
+        .sum::<f64>()
+        .max(f64::MIN_POSITIVE);
     for _ in 0..SWEEPS {
+        let mut largest_change = 0.0f64;
         for (i, support) in supports.iter().enumerate() {
             let old = impulses[i];
             // The point's velocity with this point's own impulse taken out.
             let without = point_velocity(&v, &support.offset) - compliances[i] * old;
-            let new = disc_step(
-                &compliances[i],
-                &without,
-                mu * support.normal_impulse.max(0.0),
-            );
+            let new = disc_step(&eigens[i], &without, mu * support.normal_impulse.max(0.0));
             v += velocity_change(body, &support.offset, &(new - old));
+            largest_change = largest_change.max((new - old).norm());
             impulses[i] = new;
+        }
+        if largest_change <= 1e-12 * scale {
+            break;
         }
     }
     FrictionStep {
