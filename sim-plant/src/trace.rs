@@ -79,6 +79,17 @@ fn write_row(out: &mut impl Write, row: &Row) -> std::io::Result<()> {
 }
 
 /// The header: every column's dotted name.
+/// The trace's columns of the applied twist (command frame), linear then angular: for readers
+/// that replay a trace's commands.
+pub const APPLIED_TWIST_COLUMNS: [&str; 6] = [
+    "applied_twist.linear.x",
+    "applied_twist.linear.y",
+    "applied_twist.linear.z",
+    "applied_twist.angular.x",
+    "applied_twist.angular.y",
+    "applied_twist.angular.z",
+];
+
 fn header() -> String {
     let mut names = Vec::new();
     describe::leaves(&Row::default(), Entries::Valid, &mut |path, _, _| {
@@ -166,6 +177,15 @@ impl Trace {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_applied_twist_columns_are_in_the_header() {
+        let header = super::header();
+        let columns: Vec<&str> = header.split(',').collect();
+        for name in super::APPLIED_TWIST_COLUMNS {
+            assert!(columns.contains(&name), "{name} not in {header}");
+        }
+    }
+
     use super::*;
 
     // The header is part of the trace files compared byte for byte across runs; its names

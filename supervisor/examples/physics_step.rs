@@ -29,17 +29,10 @@ fn main() -> Result<()> {
             .context(name.to_string())
     };
     let yaw = col("tcp_pose.yaw")?;
-    let command = [
-        "applied_twist.linear.x",
-        "applied_twist.linear.y",
-        "applied_twist.linear.z",
-        "applied_twist.angular.x",
-        "applied_twist.angular.y",
-        "applied_twist.angular.z",
-    ]
-    .map(col)
-    .into_iter()
-    .collect::<Result<Vec<_>>>()?;
+    let command = sim_plant::trace::APPLIED_TWIST_COLUMNS
+        .map(col)
+        .into_iter()
+        .collect::<Result<Vec<_>>>()?;
     // The commands in the world frame, as the plant applies them.
     let mut twists = Vec::new();
     for line in lines {

@@ -501,17 +501,10 @@ fn moved_after_last_command(trace: &Path) -> Result<usize> {
             .with_context(|| format!("the trace has no column {name}"))
     };
     let seq_col = col("command_seq")?;
-    let command_cols = [
-        "applied_twist.linear.x",
-        "applied_twist.linear.y",
-        "applied_twist.linear.z",
-        "applied_twist.angular.x",
-        "applied_twist.angular.y",
-        "applied_twist.angular.z",
-    ]
-    .map(col)
-    .into_iter()
-    .collect::<Result<Vec<_>>>()?;
+    let command_cols = sim_plant::trace::APPLIED_TWIST_COLUMNS
+        .map(col)
+        .into_iter()
+        .collect::<Result<Vec<_>>>()?;
     let rows: Vec<(i64, bool)> = lines
         .map(|line| {
             let f: Vec<&str> = line.split(',').collect();

@@ -468,14 +468,7 @@ impl TraceRow {
 }
 
 /// The trace's columns of the applied twist, linear then angular.
-pub const TRACE_APPLIED_TWIST: [&str; 6] = [
-    "applied_twist.linear.x",
-    "applied_twist.linear.y",
-    "applied_twist.linear.z",
-    "applied_twist.angular.x",
-    "applied_twist.angular.y",
-    "applied_twist.angular.z",
-];
+pub const TRACE_APPLIED_TWIST: [&str; 6] = sim_plant::trace::APPLIED_TWIST_COLUMNS;
 
 /// Read a plant trace CSV.
 pub fn read_trace(path: &Path) -> Vec<TraceRow> {
