@@ -797,6 +797,82 @@ impl ActionStatus {
     }
 }
 
+/// What an operator outside the stack may ask of it. Only the safe direction: a request can
+/// end a task, never start or steer one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum RequestKind {
+    /// Hold the robot still and end the task.
+    Hold = 1,
+}
+
+impl RequestKind {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            RequestKind::Hold => "hold",
+        }
+    }
+
+    /// A request code's readable names, for the forms of a message.
+    pub const CODE: Code = Code {
+        name_about: "hold or unknown",
+        name: |code| RequestKind::try_from(code).ok().map(RequestKind::name),
+        in_tables: true,
+    };
+}
+
+impl TryFrom<u32> for RequestKind {
+    type Error = UnknownCode;
+    fn try_from(code: u32) -> Result<Self, Self::Error> {
+        match code {
+            1 => Ok(RequestKind::Hold),
+            _ => Err(UnknownCode {
+                what: "request",
+                code,
+            }),
+        }
+    }
+}
+
+/// A request from outside the stack (a ROS 2 node), relayed to the supervisor by a bridge.
+/// The supervisor acts on it through the controller, so that it reaches the robot through
+/// the plant's command gate like every other command.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
+#[type_name("pushstack.OperatorRequest.v5")]
+#[describe(about = "A request from outside the stack")]
+pub struct OperatorRequest {
+    /// Request number, +1 per request, from 1.
+    #[describe(about = "Request number, +1 per request, from 1")]
+    pub seq: u64,
+    /// The `seq` of the newest robot state the bridge had seen when the request came.
+    #[describe(about = "seq of the newest state seen when the request came")]
+    pub state_seq: u64,
+    /// A [`RequestKind`] code.
+    #[describe(about = "Request code", code = RequestKind::CODE)]
+    pub kind: u32,
+    /// Keeps the layout explicit.
+    #[describe(padding)]
+    pub reserved: u32,
+    /// Where it came from (`ros2 /pushstack/stop`): ASCII, NUL-padded. Read it with
+    /// [`OperatorRequest::source`].
+    #[describe(about = "Where the request came from")]
+    pub source: [u8; 32],
+}
+
+impl OperatorRequest {
+    /// Where it came from.
+    pub fn source(&self) -> &str {
+        describe::text(&self.source)
+    }
+
+    /// Set where it came from, cut to 32 bytes at a character boundary.
+    pub fn set_source(&mut self, text: &str) {
+        describe::set_text(&mut self.source, text);
+    }
+}
+
 /// Most objects a scene may hold (ground truth carries a fixed array).
 pub const MAX_OBJECTS: usize = 16;
 
@@ -916,6 +992,10 @@ impl Topics {
     pub fn action_status(&self) -> String {
         self.name("action_status")
     }
+    /// [`OperatorRequest`], a bridge → supervisor.
+    pub fn operator_request(&self) -> String {
+        self.name("operator_request")
+    }
     /// [`ObjectPoses`], simulated plant → supervisor.
     pub fn object_poses(&self) -> String {
         self.name("object_poses")
@@ -961,6 +1041,7 @@ mod tests {
         assert_eq!(size_of::<ActionStatus>(), 24 + 24 + 8 + 32);
         assert_eq!(size_of::<ObjectPoses>(), 24 + 56 * MAX_OBJECTS);
         assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 32 + 56 + 8);
+        assert_eq!(size_of::<OperatorRequest>(), 16 + 8 + 32);
         for align in [
             align_of::<RobotState>(),
             align_of::<TwistCommand>(),
@@ -973,7 +1054,7 @@ mod tests {
     }
 
     /// Every message and every part of one, with its size.
-    fn records() -> [(&'static Record, usize); 10] {
+    fn records() -> [(&'static Record, usize); 11] {
         [
             (RobotState::RECORD, size_of::<RobotState>()),
             (TwistCommand::RECORD, size_of::<TwistCommand>()),
@@ -981,6 +1062,7 @@ mod tests {
             (ActionStatus::RECORD, size_of::<ActionStatus>()),
             (ObjectPoses::RECORD, size_of::<ObjectPoses>()),
             (LinkDiagnostics::RECORD, size_of::<LinkDiagnostics>()),
+            (OperatorRequest::RECORD, size_of::<OperatorRequest>()),
             (Pose::RECORD, size_of::<Pose>()),
             (Twist::RECORD, size_of::<Twist>()),
             (Wrench::RECORD, size_of::<Wrench>()),

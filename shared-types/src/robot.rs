@@ -66,6 +66,69 @@ pub struct RobotFile {
     pub base: Base,
     /// Limits the plant enforces.
     pub protective: ProtectiveLimits,
+    /// What ROS 2 computers on the lab's network see of the stack.
+    pub ros2: Ros2,
+}
+
+/// The ROS 2 bridge: the stack's topics over DDS, as ROS 2's default middleware speaks it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ros2 {
+    /// Start the bridge with every run (the supervisor's `--ros2` does it for one run).
+    pub enabled: bool,
+    /// The namespace of the stack's topics and the prefix of its tf frames: two stacks on one
+    /// network need two namespaces.
+    pub namespace: String,
+    /// The DDS domain (ROS_DOMAIN_ID), 0 to 232.
+    pub domain_id: u16,
+    /// Rate of the per-cycle topics, Hz; 0 publishes every cycle (1 kHz on the robot).
+    pub rate_hz: f64,
+    /// The address of the interface DDS uses (its discovery and its data): the lab network's.
+    /// Absent: every interface but loopback, as RustDDS picks them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interface: Option<IpAddr>,
+}
+
+/// Default rate of the bridge's per-cycle topics, Hz: what RViz and `ros2 topic echo` need,
+/// at a tenth of the DDS traffic of every cycle.
+pub const DEFAULT_ROS2_RATE_HZ: f64 = 100.0;
+/// The highest domain id ROS 2 allows on Linux (its port arithmetic runs out above it).
+pub const MAX_ROS2_DOMAIN_ID: u16 = 232;
+
+impl Default for Ros2 {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            namespace: "/pushstack".into(),
+            domain_id: 0,
+            rate_hz: DEFAULT_ROS2_RATE_HZ,
+            interface: None,
+        }
+    }
+}
+
+/// Why `namespace` is not a ROS 2 namespace, if it is not: `/`, then words of lower-case
+/// letters, digits and `_` (not starting with a digit) joined by `/`.
+pub fn ros2_namespace_issue(namespace: &str) -> Option<String> {
+    let Some(rest) = namespace.strip_prefix('/') else {
+        return Some(format!("`{namespace}` must start with `/`"));
+    };
+    if rest.is_empty() {
+        return None;
+    }
+    for word in rest.split('/') {
+        let first = word.chars().next();
+        let valid = matches!(first, Some(c) if c.is_ascii_alphabetic() || c == '_')
+            && word
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
+        if !valid {
+            return Some(format!(
+                "`{namespace}`: `{word}` is not a ROS 2 name (lower-case letters, digits and `_`, not starting with a digit)"
+            ));
+        }
+    }
+    None
 }
 
 /// Where the KRC is and where this computer listens for it.
@@ -295,6 +358,28 @@ pub fn check_robot(robot: &RobotFile, source: &Path) -> Result<(), LoadError> {
 }
 
 fn validate(robot: &RobotFile) -> Result<(), Issue> {
+    let ros2 = &robot.ros2;
+    if let Some(issue) = ros2_namespace_issue(&ros2.namespace) {
+        check(false, "ros2.namespace", issue)?;
+    }
+    check(
+        ros2.domain_id <= MAX_ROS2_DOMAIN_ID,
+        "ros2.domain_id",
+        format!(
+            "{} is above {MAX_ROS2_DOMAIN_ID}, the highest domain ROS 2 can use",
+            ros2.domain_id
+        ),
+    )?;
+    check_range(ros2.rate_hz, 0.0, 1000.0, "ros2.rate_hz".into(), "Hz")?;
+    if let Some(address) = ros2.interface {
+        check(
+            !address.is_unspecified() && !address.is_multicast() && !address.is_loopback(),
+            "ros2.interface",
+            format!(
+                "{address} is not the address of a network interface DDS can use (not loopback)"
+            ),
+        )?;
+    }
     if let Some(krc) = &robot.krc {
         check(
             krc.port != 0,

@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<!-- Generated from the stack's message descriptions: do not edit. -->
+<package format="3">
+  <name>pushstack_msgs</name>
+  <version>0.1.0</version>
+  <description>The messages of the pushstack force-guided pushing stack, as its ROS 2 bridge publishes them.</description>
+  <maintainer email="maintainers@pushstack.invalid">pushstack maintainers</maintainer>
+  <license>Apache-2.0</license>
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+  <depend>geometry_msgs</depend>
+  <depend>std_msgs</depend>
+  <exec_depend>rosidl_default_runtime</exec_depend>
+  <member_of_group>rosidl_interface_packages</member_of_group>
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>
