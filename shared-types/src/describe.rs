@@ -21,7 +21,8 @@
 //! Attributes on a field (all optional):
 //! - `about = "..."`: what it means, with its unit where it is a scalar (the schema's text).
 //! - `unit = "..."`: the unit of each component of a number array.
-//! - `axes = VECTOR3` / `QUATERNION`: a `[f64; N]` read as named components (`{x, y, z}`).
+//! - `axes = VECTOR3` / `QUATERNION` / `JOINTS7`: a `[f64; N]` read as named components
+//!   (`{x, y, z}`, `{a1, .., a7}`).
 //! - `short = "..."`: the stem of its compact column name (default: the field name).
 //! - `item = "..."`: what one entry of an array of parts is.
 //! - `len = other_field`: an array of parts whose valid length is the `u32` field named.
@@ -150,6 +151,14 @@ pub const VECTOR3: Components = Components {
 pub const QUATERNION: Components = Components {
     title: "Quaternion",
     names: &["x", "y", "z", "w"],
+};
+
+/// One value per joint of a 7-axis arm `{a1, .., a7}`, in chain order from the base, as the
+/// FRI joint arrays hold them. The names are KUKA's axis names A1 to A7 (the LWR 4+'s KRL
+/// counts the redundant third joint as E1 and the ones after it as A3 to A6).
+pub const JOINTS7: Components = Components {
+    title: "Joints7",
+    names: &["a1", "a2", "a3", "a4", "a5", "a6", "a7"],
 };
 
 /// What a field's value means beyond its type.

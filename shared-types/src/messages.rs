@@ -16,7 +16,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::describe::{self, Code, Described, QUATERNION, VECTOR3};
+use crate::describe::{self, Code, Described, JOINTS7, QUATERNION, VECTOR3};
 
 /// Bumped whenever any message layout changes; part of every type name.
 pub const LAYOUT_VERSION: u32 = 5;
@@ -882,6 +882,40 @@ pub struct LinkDiagnostics {
     pub reserved: u32,
 }
 
+/// The arm's joints as the robot controller reports them, published by a hardware driver once
+/// per cycle. Joints are in chain order from the base (FRI's joint arrays).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
+#[type_name("pushstack.JointState.v5")]
+#[describe(about = "The arm's joints as the robot controller reports them")]
+pub struct JointState {
+    /// The `seq` of the robot state of the same cycle.
+    #[describe(about = "seq of the robot state of the same cycle")]
+    pub seq: u64,
+    /// Driver time, ns since the driver started.
+    #[describe(about = "Driver time, ns since the driver started")]
+    pub stamp_ns: u64,
+    /// Measured joint positions, rad (FRI: `msrJntPos`).
+    #[describe(about = "Measured joint positions", unit = "rad", axes = JOINTS7)]
+    pub position: [f64; 7],
+    /// The joint setpoint the robot controller applies, rad: its interpolator's command plus
+    /// FRI's offset (FRI: `cmdJntPos + cmdJntPosFriOffset`), which a remote that does not
+    /// command mirrors.
+    #[describe(
+        about = "Joint setpoint the robot controller applies (interpolator plus FRI offset)",
+        unit = "rad",
+        axes = JOINTS7
+    )]
+    pub commanded_position: [f64; 7],
+    /// Measured joint torques, N·m (FRI: `msrJntTrq`).
+    #[describe(about = "Measured joint torques", unit = "N·m", axes = JOINTS7)]
+    pub torque: [f64; 7],
+    /// External joint torques as the robot controller estimates them, N·m (FRI:
+    /// `estExtJntTrq`).
+    #[describe(about = "Estimated external joint torques", unit = "N·m", axes = JOINTS7)]
+    pub external_torque: [f64; 7],
+}
+
 /// Every topic name of one stack instance. Each stack picks a fresh instance name at launch so
 /// that two stacks on one machine never see each other.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -924,6 +958,10 @@ impl Topics {
     pub fn link_diagnostics(&self) -> String {
         self.name("link_diagnostics")
     }
+    /// [`JointState`], hardware driver → all.
+    pub fn joint_state(&self) -> String {
+        self.name("joint_state")
+    }
     /// The event service that wakes the subscribers of `topic`.
     pub fn event_of(topic: &str) -> String {
         format!("{topic}/event")
@@ -961,19 +999,26 @@ mod tests {
         assert_eq!(size_of::<ActionStatus>(), 24 + 24 + 8 + 32);
         assert_eq!(size_of::<ObjectPoses>(), 24 + 56 * MAX_OBJECTS);
         assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 32 + 56 + 8);
+        assert_eq!(size_of::<JointState>(), 16 + 4 * 7 * 8);
+        assert_eq!(offset_of!(JointState, position), 16);
+        assert_eq!(offset_of!(JointState, commanded_position), 72);
+        assert_eq!(offset_of!(JointState, torque), 128);
+        assert_eq!(offset_of!(JointState, external_torque), 184);
         for align in [
             align_of::<RobotState>(),
             align_of::<TwistCommand>(),
             align_of::<ActionCommand>(),
             align_of::<ActionStatus>(),
             align_of::<ObjectPoses>(),
+            align_of::<LinkDiagnostics>(),
+            align_of::<JointState>(),
         ] {
             assert_eq!(align, 8);
         }
     }
 
     /// Every message and every part of one, with its size.
-    fn records() -> [(&'static Record, usize); 10] {
+    fn records() -> [(&'static Record, usize); 11] {
         [
             (RobotState::RECORD, size_of::<RobotState>()),
             (TwistCommand::RECORD, size_of::<TwistCommand>()),
@@ -981,6 +1026,7 @@ mod tests {
             (ActionStatus::RECORD, size_of::<ActionStatus>()),
             (ObjectPoses::RECORD, size_of::<ObjectPoses>()),
             (LinkDiagnostics::RECORD, size_of::<LinkDiagnostics>()),
+            (JointState::RECORD, size_of::<JointState>()),
             (Pose::RECORD, size_of::<Pose>()),
             (Twist::RECORD, size_of::<Twist>()),
             (Wrench::RECORD, size_of::<Wrench>()),
@@ -1086,6 +1132,36 @@ mod tests {
     }
 
     #[test]
+    fn a_joint_state_has_seven_named_joints_per_array() {
+        let mut names = Vec::new();
+        let joints = JointState {
+            torque: [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0],
+            ..Default::default()
+        };
+        let mut torques = Vec::new();
+        describe::leaves(&joints, Entries::Valid, &mut |path, field, leaf| {
+            names.push(path.dotted());
+            if let (describe::Leaf::F64(v), "torque") = (leaf, field.name) {
+                assert_eq!(field.unit, "N·m");
+                torques.push(v);
+            }
+        });
+        let mut expected = vec!["seq".to_string(), "stamp_ns".to_string()];
+        for array in [
+            "position",
+            "commanded_position",
+            "torque",
+            "external_torque",
+        ] {
+            expected.extend((1..=7).map(|a| format!("{array}.a{a}")));
+        }
+        assert_eq!(names, expected);
+        assert_eq!(torques, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
+        let position = &JointState::RECORD.fields[2];
+        assert!(matches!(position.shape, Shape::Components(c) if c.title == "Joints7"));
+    }
+
+    #[test]
     fn codes_and_flags_name_what_the_enumerations_know() {
         assert_eq!(Frame::CODE.name_of(1), "tool");
         assert_eq!(ActionKind::CODE.known().count(), 7);
@@ -1106,6 +1182,7 @@ mod tests {
                 ActionStatus::type_name(),
                 ObjectPoses::type_name(),
                 LinkDiagnostics::type_name(),
+                JointState::type_name(),
             ]
         };
         for name in names {
@@ -1153,6 +1230,7 @@ mod tests {
         let a = Topics::new("a");
         let b = Topics::new("b");
         assert_eq!(a.robot_state(), "pushstack/a/robot_state");
+        assert_eq!(a.joint_state(), "pushstack/a/joint_state");
         assert_ne!(a.twist_command(), b.twist_command());
         assert_eq!(
             Topics::event_of(&a.robot_state()),
