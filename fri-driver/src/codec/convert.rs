@@ -45,11 +45,18 @@ pub fn matrix7_to_wire(m: &SMatrix<f64, 7, 7>) -> [f32; 49] {
 ///
 /// The rotation part is projected onto the nearest rotation: after f32 rounding it is
 /// never exactly orthonormal. The projection is iterative; its iteration count is bounded so
-/// that garbage input (e.g. an all-zero frame) cannot stall a control cycle.
+/// that garbage input (e.g. an all-zero frame) cannot stall a control cycle. It starts from
+/// the matrix's own quaternion (the direct conversion), not from the identity: from the
+/// identity its correction vanishes at a half turn, so that a flange pointing straight down
+/// (half a turn about x or y) stayed the identity, upside down.
 pub fn frame_to_isometry(frame: &[f32; 12]) -> Isometry3<f64> {
     let at = |r: usize, c: usize| f64::from(frame[r * 4 + c]);
     let m = Matrix3::from_fn(at);
-    let rotation = Rotation3::from_matrix_eps(&m, 1e-12, 100, Rotation3::identity());
+    let direct = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
+    let guess = UnitQuaternion::try_new(direct.into_inner(), 1e-9)
+        .filter(|q| q.coords.iter().all(|c| c.is_finite()))
+        .map_or_else(Rotation3::identity, |q| q.to_rotation_matrix());
+    let rotation = Rotation3::from_matrix_eps(&m, 1e-12, 100, guess);
     let translation = Translation3::new(at(0, 3), at(1, 3), at(2, 3));
     Isometry3::from_parts(translation, UnitQuaternion::from_rotation_matrix(&rotation))
 }
@@ -63,4 +70,50 @@ pub fn isometry_to_frame(iso: &Isometry3<f64>) -> [f32; 12] {
         let v = if col == 3 { p[row] } else { r[(row, col)] };
         v as f32
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_half_turn_survives_the_wire() {
+        // A flange pointing straight down, as the LWR 4+ holds a pushing tool: half a turn
+        // about y, and about x, and nearly so (off by what f64 kinematics leave).
+        let nearly = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            2.0e-8, -1.1e-9, -1.0, 8.7e-10,
+        ));
+        for rotation in [
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
+            nearly,
+            UnitQuaternion::from_euler_angles(0.3, -0.2, 2.0),
+            UnitQuaternion::identity(),
+        ] {
+            let iso = Isometry3::from_parts(Translation3::new(-0.59, -0.05, 0.12), rotation);
+            let back = frame_to_isometry(&isometry_to_frame(&iso));
+            let angle = back.rotation.angle_to(&rotation);
+            assert!(
+                angle < 1e-6,
+                "{rotation:?} came back as {:?}",
+                back.rotation
+            );
+            assert!((back.translation.vector - iso.translation.vector).norm() < 1e-6);
+        }
+        // Exactly down, yawed by nanoradians: as the emulated arm reported it in a push, a
+        // symmetric matrix on the wire. From the identity the projection stalled there and
+        // returned the identity, upside down (the TCP 24 cm above where it was).
+        for yaw in [0.0f32, 2.2398232e-9, -3.9e-9, 1e-6] {
+            let frame = [
+                -1.0, yaw, 0.0, -0.59, yaw, 1.0, 0.0, -0.04, 0.0, 0.0, -1.0, 0.119,
+            ];
+            let rotation = frame_to_isometry(&frame).rotation;
+            assert!(
+                (rotation * Vector3::z() + Vector3::z()).norm() < 1e-9,
+                "yaw {yaw}: {rotation:?}"
+            );
+            assert!((rotation * Vector3::y() - Vector3::y()).norm() < 1e-5);
+        }
+    }
 }
