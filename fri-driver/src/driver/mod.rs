@@ -8,7 +8,7 @@
 //!    when the driver has fallen behind and several wait): the setpoint mirrored while the
 //!    KRC does not execute commands, the admitted twist integrated into the commanded frame
 //!    or joints while it does ([`commander`]),
-//! 4. publishes the robot state and the link diagnostics ([`report`]).
+//! 4. publishes the robot state, the link diagnostics and the joints ([`report`]).
 //!
 //! The answer goes out before anything is published, so the controller's wake-up never adds
 //! to the KRC's latency. The command computed from state `k` arrives during cycle `k` and is
@@ -33,7 +33,7 @@ use runtime::gate::{Admitted, CommandGate};
 use runtime::ipc::{Inbox, Outbox, Service, TopicKind};
 use runtime::plant::{idle, last_held, robot_state, PlantLoop};
 use runtime::{signals, ClockMode};
-use shared_types::{LinkDiagnostics, RobotState, Topics, Twist, TwistCommand, Wrench};
+use shared_types::{JointState, LinkDiagnostics, RobotState, Topics, Twist, TwistCommand, Wrench};
 
 use crate::protocol::{describe_fault_code, quality_name};
 
@@ -46,7 +46,7 @@ pub use handshake::{LinkFault, Phase};
 use commander::Commander;
 use handshake::{Event, Handshake, HandshakeTimeouts};
 use link::{Link, Received};
-use report::{link_diagnostics, measure, LinkCounts, WrenchReading};
+use report::{joint_state, link_diagnostics, measure, LinkCounts, WrenchReading};
 
 /// After a failure, how long the driver keeps answering (start request lowered, setpoint
 /// mirrored) before it exits: long enough for the KRL program to see the acknowledgement and
@@ -119,6 +119,7 @@ struct Loop<'a> {
     last_msr: Option<Instant>,
     states: Outbox<RobotState>,
     diagnostics: Outbox<LinkDiagnostics>,
+    joints: Outbox<JointState>,
     commands: Inbox<TwistCommand>,
     handshake: Handshake,
     gate: CommandGate,
@@ -151,6 +152,7 @@ impl<'a> Loop<'a> {
         let node = runtime::ipc::node("fri-driver", &options.instance)?;
         let states = Outbox::open(&node, &topics.robot_state(), TopicKind::Cyclic)?;
         let diagnostics = Outbox::open(&node, &topics.link_diagnostics(), TopicKind::Cyclic)?;
+        let joints = Outbox::open(&node, &topics.joint_state(), TopicKind::Cyclic)?;
         let commands = Inbox::open(&node, &topics.twist_command(), TopicKind::Cyclic)?;
         let handshake = Handshake::new(
             options.mode.strategy(),
@@ -186,6 +188,7 @@ impl<'a> Loop<'a> {
             last_msr: None,
             states,
             diagnostics,
+            joints,
             commands,
             handshake,
             newest: None,
@@ -332,6 +335,7 @@ impl<'a> Loop<'a> {
             &counts,
             &commanded_tcp,
         ))?;
+        self.joints.send(joint_state(seq, stamp_ns, msr))?;
         if self.handshake.commanding() {
             self.summary.commanded_cycles += 1;
         }

@@ -1,10 +1,10 @@
 //! What the driver publishes: the measurement turned into the stack's robot state (TCP in the
 //! world, wrench in the tool frame about the TCP; the state itself is built as every plant
-//! builds it, [`runtime::plant::robot_state`]), and the link diagnostics.
+//! builds it, [`runtime::plant::robot_state`]), the link diagnostics, and the joints.
 
 use nalgebra::{Isometry3, Vector3};
 use runtime::plant::Reading;
-use shared_types::LinkDiagnostics;
+use shared_types::{JointState, LinkDiagnostics};
 
 use crate::codec::Msr;
 use crate::mounting::Mounting;
@@ -120,6 +120,21 @@ pub fn link_diagnostics(
     }
 }
 
+/// The joints of one cycle's measurement, as the KRC reports them (f32 on the wire, widened
+/// exactly): measured positions, the setpoint it applies (what the driver mirrors while not
+/// commanding), measured and estimated external torques.
+pub fn joint_state(seq: u64, stamp_ns: u64, msr: &Msr) -> JointState {
+    let widen = |v: [f32; 7]| v.map(f64::from);
+    JointState {
+        seq,
+        stamp_ns,
+        position: widen(msr.msr_jnt_pos),
+        commanded_position: widen(msr.joint_setpoint()),
+        torque: widen(msr.msr_jnt_trq),
+        external_torque: widen(msr.est_ext_jnt_trq),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -218,6 +233,37 @@ mod tests {
             (got.force - Vector3::new(0.0, 0.0, 8.0)).norm() < 1e-5,
             "{:?}",
             got.force
+        );
+    }
+
+    #[test]
+    fn the_joints_come_from_the_measurement_joint_by_joint() {
+        // A packet as it travels: encoded, then decoded by the driver's codec.
+        let sent = Msr {
+            msr_jnt_pos: [0.1, -0.2, 0.3, 1.4, -0.5, 0.6, -2.7],
+            cmd_jnt_pos: [0.0, -0.25, 0.25, 1.5, -0.5, 0.5, -2.5],
+            cmd_jnt_pos_fri_offset: [0.125, 0.0, 0.0625, -0.125, 0.0, 0.0, -0.25],
+            msr_jnt_trq: [1.5, -30.25, 2.0, 12.5, -0.75, 0.5, 0.125],
+            est_ext_jnt_trq: [0.25, -1.0, 0.0, 3.5, 0.0, -0.5, 0.3],
+            ..Msr::default()
+        };
+        let msr = Msr::decode(&sent.to_bytes().unwrap()).unwrap();
+        let joints = joint_state(42, 7_000_000, &msr);
+        assert_eq!((joints.seq, joints.stamp_ns), (42, 7_000_000));
+        // Widened from f32 exactly: 0.1f32 is not 0.1.
+        assert_eq!(joints.position[0], f64::from(0.1f32));
+        assert_eq!(joints.position[3], f64::from(1.4f32));
+        assert_eq!(joints.position[6], f64::from(-2.7f32));
+        assert_eq!(
+            joints.commanded_position,
+            [0.125, -0.25, 0.3125, 1.375, -0.5, 0.5, -2.75]
+        );
+        assert_eq!(joints.torque, [1.5, -30.25, 2.0, 12.5, -0.75, 0.5, 0.125]);
+        assert_eq!(joints.external_torque[3], 3.5);
+        assert_eq!(joints.external_torque[6], f64::from(0.3f32));
+        assert_eq!(
+            joints.external_torque[..6],
+            [0.25, -1.0, 0.0, 3.5, 0.0, -0.5]
         );
     }
 }
