@@ -252,6 +252,30 @@ class LinkDiagnostics(ctypes.Structure):
         return cls.TYPE_NAME
 
 
+class JointState(ctypes.Structure):
+    """The arm's joints as the robot controller reports them."""
+
+    _fields_ = [
+        ("seq", ctypes.c_uint64),
+        ("stamp_ns", ctypes.c_uint64),
+        ("position", ctypes.c_double * 7),
+        ("commanded_position", ctypes.c_double * 7),
+        ("torque", ctypes.c_double * 7),
+        ("external_torque", ctypes.c_double * 7),
+    ]
+    SIZE = 240
+    COMPONENTS = {"position": ("a1", "a2", "a3", "a4", "a5", "a6", "a7",), "commanded_position": ("a1", "a2", "a3", "a4", "a5", "a6", "a7",), "torque": ("a1", "a2", "a3", "a4", "a5", "a6", "a7",), "external_torque": ("a1", "a2", "a3", "a4", "a5", "a6", "a7",)}
+    UNRECORDED = ()
+    SEQ_OR_NONE = ()
+    COUNTED = {}
+    TYPE_NAME = "pushstack.JointState.v5"
+
+    @classmethod
+    def type_name(cls):
+        """The iceoryx2 type name, as the stack's Rust processes give it."""
+        return cls.TYPE_NAME
+
+
 Topic = namedtuple("Topic", "message kind history buffer")
 """One topic: its message, `cyclic` (only the newest sample matters) or `ordered`
 (none may be lost), the samples a late subscriber still receives, and the buffer of an
@@ -264,6 +288,7 @@ TOPICS = {
     "action_status": Topic(ActionStatus, "ordered", 16, 64),
     "object_poses": Topic(ObjectPoses, "cyclic", 1, 4),
     "link_diagnostics": Topic(LinkDiagnostics, "cyclic", 1, 4),
+    "joint_state": Topic(JointState, "cyclic", 1, 4),
 }
 
 # The iceoryx2 services: `pushstack/<instance>/<topic>` carries the messages and

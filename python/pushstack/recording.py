@@ -40,7 +40,7 @@ class Recording:
 def _plant_time(topic, frame, states):
     """The plant time of each row, s, as `supervisor csv` gives it: a state's own stamp, a
     command's or a report's the stamp of the state it refers to."""
-    if topic in ("robot_state", "object_poses", "link_diagnostics"):
+    if topic in ("robot_state", "object_poses", "link_diagnostics", "joint_state"):
         return frame["stamp_ns"] * 1e-9
     key = {"twist_command": "answers_state", "action_status": "state_seq"}.get(topic)
     if key is None or states is None:

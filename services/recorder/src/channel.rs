@@ -2,7 +2,8 @@
 
 use shared_types::describe::{Described, Fields, Record};
 use shared_types::{
-    ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, Topics, TwistCommand,
+    ActionCommand, ActionStatus, JointState, LinkDiagnostics, ObjectPoses, RobotState, Topics,
+    TwistCommand,
 };
 
 /// One recorded topic.
@@ -20,17 +21,20 @@ pub enum Channel {
     ObjectPoses,
     /// [`LinkDiagnostics`], from a hardware driver, one per cycle.
     LinkDiagnostics,
+    /// [`JointState`], from a hardware driver, one per cycle.
+    JointState,
 }
 
 impl Channel {
     /// Every channel, in the order the recording declares them.
-    pub const ALL: [Channel; 6] = [
+    pub const ALL: [Channel; 7] = [
         Channel::RobotState,
         Channel::TwistCommand,
         Channel::ActionCommand,
         Channel::ActionStatus,
         Channel::ObjectPoses,
         Channel::LinkDiagnostics,
+        Channel::JointState,
     ];
 
     /// The topic's last path element (`robot_state`, ...): names the CSV files.
@@ -42,6 +46,7 @@ impl Channel {
             Channel::ActionStatus => "action_status",
             Channel::ObjectPoses => "object_poses",
             Channel::LinkDiagnostics => "link_diagnostics",
+            Channel::JointState => "joint_state",
         }
     }
 
@@ -63,6 +68,7 @@ impl Channel {
             Channel::ActionStatus => topics.action_status(),
             Channel::ObjectPoses => topics.object_poses(),
             Channel::LinkDiagnostics => topics.link_diagnostics(),
+            Channel::JointState => topics.joint_state(),
         }
     }
 
@@ -79,6 +85,7 @@ impl Channel {
                 Channel::ActionStatus => shared_types::ActionStatus::type_name(),
                 Channel::ObjectPoses => shared_types::ObjectPoses::type_name(),
                 Channel::LinkDiagnostics => shared_types::LinkDiagnostics::type_name(),
+                Channel::JointState => shared_types::JointState::type_name(),
             }
         }
     }
@@ -92,6 +99,7 @@ impl Channel {
             Channel::ActionStatus => ActionStatus::RECORD,
             Channel::ObjectPoses => ObjectPoses::RECORD,
             Channel::LinkDiagnostics => LinkDiagnostics::RECORD,
+            Channel::JointState => JointState::RECORD,
         }
     }
 
@@ -115,6 +123,7 @@ pub(crate) enum Sample {
     Status(ActionStatus),
     Objects(ObjectPoses),
     Link(LinkDiagnostics),
+    Joints(JointState),
 }
 
 impl Sample {
@@ -126,6 +135,7 @@ impl Sample {
             Sample::Status(_) => Channel::ActionStatus,
             Sample::Objects(_) => Channel::ObjectPoses,
             Sample::Link(_) => Channel::LinkDiagnostics,
+            Sample::Joints(_) => Channel::JointState,
         }
     }
 
@@ -138,6 +148,7 @@ impl Sample {
             Sample::Status(m) => m,
             Sample::Objects(m) => m,
             Sample::Link(m) => m,
+            Sample::Joints(m) => m,
         }
     }
 }
@@ -158,6 +169,7 @@ mod tests {
                 ActionStatus::type_name(),
                 ObjectPoses::type_name(),
                 LinkDiagnostics::type_name(),
+                JointState::type_name(),
             ]
         };
         // A layout bump must come with a schema update here and in `schema`.

@@ -11,7 +11,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use shared_types::describe::{self, Described, Entries, Field, Fields, Leaf, Role};
-use shared_types::{ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, TwistCommand};
+use shared_types::{
+    ActionStatus, JointState, LinkDiagnostics, ObjectPoses, RobotState, TwistCommand,
+};
 
 use crate::channel::Channel;
 use crate::read::Run;
@@ -140,6 +142,11 @@ pub fn export_csv(run: &Run, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
                 &file,
                 &run.link_diagnostics,
                 Some(&|l: &LinkDiagnostics| Some(l.stamp_ns)),
+            ),
+            Channel::JointState => write_table(
+                &file,
+                &run.joint_states,
+                Some(&|j: &JointState| Some(j.stamp_ns)),
             ),
         }?;
         written.push(file);

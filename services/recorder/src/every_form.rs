@@ -7,7 +7,8 @@
 use serde_json::Value as Json;
 use shared_types::describe::{self, Described, Entries, Fields, Leaf, ValueMut};
 use shared_types::{
-    ActionCommand, ActionStatus, Frame, LinkDiagnostics, ObjectPoses, RobotState, TwistCommand,
+    ActionCommand, ActionStatus, Frame, JointState, LinkDiagnostics, ObjectPoses, RobotState,
+    TwistCommand,
 };
 
 use crate::csv::columns;
@@ -160,9 +161,10 @@ fn every_message_field_is_in_every_form() {
         every_form_carries_every_leaf::<ActionStatus>("ActionStatus"),
         every_form_carries_every_leaf::<ObjectPoses>("ObjectPoses"),
         every_form_carries_every_leaf::<LinkDiagnostics>("LinkDiagnostics"),
+        every_form_carries_every_leaf::<JointState>("JointState"),
     ];
-    // 2 + 7 + 6 + 6 + 6 + 1 + 3; 3 + 6 + 2; 3 + 19; 9; 3 + 2 x 7; 12 + 7.
-    assert_eq!(leaves, [31, 11, 22, 9, 17, 19]);
+    // 2 + 7 + 6 + 6 + 6 + 1 + 3; 3 + 6 + 2; 3 + 19; 9; 3 + 2 x 7; 12 + 7; 2 + 4 x 7.
+    assert_eq!(leaves, [31, 11, 22, 9, 17, 19, 30]);
 }
 
 #[test]

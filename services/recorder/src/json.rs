@@ -360,8 +360,8 @@ mod tests {
     use super::*;
     use shared_types::{
         action_flags, command_flags, status, ActionCommand, ActionKind, ActionOutcome,
-        ActionParams, ActionStatus, EndReason, LinkDiagnostics, ObjectPoses, Pose, RobotState,
-        Twist, TwistCommand, Wrench,
+        ActionParams, ActionStatus, EndReason, JointState, LinkDiagnostics, ObjectPoses, Pose,
+        RobotState, Twist, TwistCommand, Wrench,
     };
 
     fn round_trip<T: Described>(message: &T) -> T {
@@ -545,6 +545,23 @@ mod tests {
             reserved: 0,
         };
         assert_eq!(round_trip(&link), link);
+
+        let joints = JointState {
+            seq: 3,
+            stamp_ns: 3_000_000,
+            position: [0.1, -0.2, 0.3, 1.4, -0.5, 0.6, -2.7],
+            commanded_position: [0.125, -0.25, 0.3125, 1.375, -0.5, 0.5, -2.75],
+            torque: [1.5, -30.25, 2.0, 12.5, -0.75, 0.5, 0.125],
+            external_torque: [0.25, -1.0, 0.0, 3.5, 0.0, -0.5, 0.3],
+        };
+        assert_eq!(round_trip(&joints), joints);
+        assert!(
+            text(&joints).contains(
+                r#""position":{"a1":0.1,"a2":-0.2,"a3":0.3,"a4":1.4,"a5":-0.5,"a6":0.6,"a7":-2.7}"#
+            ),
+            "{}",
+            text(&joints)
+        );
     }
 
     #[test]

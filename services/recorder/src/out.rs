@@ -224,6 +224,7 @@ impl Deriver {
             }
             Sample::Objects(o) => (o.stamp_ns, o.seq),
             Sample::Link(l) => (l.stamp_ns, l.seq),
+            Sample::Joints(j) => (j.stamp_ns, j.seq),
             Sample::Command(c) => (self.clock.stamp_of(c.answers_state), c.seq),
             Sample::Action(a) => (self.clock.latest(), a.seq),
             Sample::Status(s) => (

@@ -7,7 +7,8 @@ use iceoryx2::node::Node;
 use iceoryx2::prelude::ZeroCopySend;
 use runtime::ipc::{Inbox, Service, TopicKind, MAX_BUFFER};
 use shared_types::{
-    ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, Topics, TwistCommand,
+    ActionCommand, ActionStatus, JointState, LinkDiagnostics, ObjectPoses, RobotState, Topics,
+    TwistCommand,
 };
 
 use crate::channel::{Channel, Sample};
@@ -20,6 +21,7 @@ pub(crate) struct Ports {
     statuses: Inbox<ActionStatus>,
     objects: Inbox<ObjectPoses>,
     links: Inbox<LinkDiagnostics>,
+    joints: Inbox<JointState>,
     /// Reused between drains so that draining allocates nothing.
     referring: Vec<Sample>,
 }
@@ -39,6 +41,7 @@ impl Ports {
             commands: deep(node, &topics.twist_command())?,
             objects: deep(node, &topics.object_poses())?,
             links: deep(node, &topics.link_diagnostics())?,
+            joints: deep(node, &topics.joint_state())?,
             actions: Inbox::open(
                 node,
                 &topics.action_command(),
@@ -75,6 +78,9 @@ impl Ports {
         }
         while let Some(m) = self.links.next()? {
             batch.push(Sample::Link(m));
+        }
+        while let Some(m) = self.joints.next()? {
+            batch.push(Sample::Joints(m));
         }
         batch.append(&mut self.referring);
         Ok(states)

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 use shared_types::{
-    ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, TwistCommand,
+    ActionCommand, ActionStatus, JointState, LinkDiagnostics, ObjectPoses, RobotState, TwistCommand,
 };
 
 use crate::channel::Channel;
@@ -31,6 +31,8 @@ pub struct Run {
     pub object_poses: Vec<ObjectPoses>,
     /// Link health, when a hardware driver ran.
     pub link_diagnostics: Vec<LinkDiagnostics>,
+    /// The arm's joints, when a hardware driver ran.
+    pub joint_states: Vec<JointState>,
 }
 
 impl Run {
@@ -90,6 +92,7 @@ fn parse_run(bytes: &[u8]) -> Result<Run> {
             Channel::ActionStatus => json::from_json(data).map(|m| run.statuses.push(m)),
             Channel::ObjectPoses => json::from_json(data).map(|m| run.object_poses.push(m)),
             Channel::LinkDiagnostics => json::from_json(data).map(|m| run.link_diagnostics.push(m)),
+            Channel::JointState => json::from_json(data).map(|m| run.joint_states.push(m)),
         };
         decoded.with_context(|| {
             format!(

@@ -162,7 +162,8 @@ mod tests {
     use super::*;
     use crate::channel::Sample;
     use shared_types::{
-        ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, Twist, TwistCommand,
+        ActionCommand, ActionStatus, JointState, LinkDiagnostics, ObjectPoses, RobotState, Twist,
+        TwistCommand,
     };
 
     /// The first way in which `value` does not match `schema`: a wrong type, a required
@@ -238,6 +239,12 @@ mod tests {
             jitter: f64::NAN,
             ..Default::default()
         };
+        let joints = JointState {
+            position: [0.1, -0.2, 0.3, 1.4, -0.5, 0.6, -2.7],
+            ..Default::default()
+        };
+        let mut bad_joints = joints;
+        bad_joints.external_torque[6] = f64::NAN;
         vec![
             Sample::State(RobotState {
                 applied_command_seq: u64::MAX,
@@ -255,6 +262,8 @@ mod tests {
             Sample::Objects(bad_objects),
             Sample::Link(LinkDiagnostics::default()),
             Sample::Link(bad_link),
+            Sample::Joints(joints),
+            Sample::Joints(bad_joints),
         ]
     }
 
@@ -288,6 +297,29 @@ mod tests {
         }
         for channel in Channel::ALL {
             check(&schema(channel), channel.leaf());
+        }
+    }
+
+    #[test]
+    fn the_joints_are_objects_of_seven_named_axes_with_their_units() {
+        let schema = schema(Channel::JointState);
+        for (array, unit) in [
+            ("position", "rad"),
+            ("commanded_position", "rad"),
+            ("torque", "N·m"),
+            ("external_torque", "N·m"),
+        ] {
+            let joints = &schema["properties"][array];
+            assert_eq!(joints["title"], "Joints7", "{array}");
+            let names: Vec<&str> = joints["properties"]
+                .as_object()
+                .unwrap()
+                .keys()
+                .map(String::as_str)
+                .collect();
+            assert_eq!(names, ["a1", "a2", "a3", "a4", "a5", "a6", "a7"], "{array}");
+            assert_eq!(joints["properties"]["a7"]["type"], "number");
+            assert_eq!(joints["properties"]["a7"]["description"], unit, "{array}");
         }
     }
 

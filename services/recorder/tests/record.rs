@@ -264,6 +264,7 @@ fn a_recording_holds_every_message_sent_with_its_schema() {
     assert_eq!(stats.count(Channel::ActionStatus), 6);
     assert_eq!(stats.count(Channel::ObjectPoses), CYCLES);
     assert_eq!(stats.count(Channel::LinkDiagnostics), 0);
+    assert_eq!(stats.count(Channel::JointState), 0);
     assert_eq!(stats.plant_time_ns, Some((0, (CYCLES - 1) * CYCLE_NS)));
     assert_eq!(stats.bytes, std::fs::metadata(&out).unwrap().len());
     println!(
@@ -359,6 +360,7 @@ fn a_recording_holds_every_message_sent_with_its_schema() {
     assert_eq!(run.statuses, sent.statuses);
     assert_eq!(run.object_poses, sent.objects);
     assert!(run.link_diagnostics.is_empty());
+    assert!(run.joint_states.is_empty());
 
     // One CSV per topic, a header and one row per message.
     let csv_dir = dir.join("csv");
@@ -391,6 +393,10 @@ fn a_recording_holds_every_message_sent_with_its_schema() {
     assert!(object_rows[0].contains("poses.0.position.y"));
     assert!(!object_rows[0].contains("poses.1."));
     assert_eq!(rows(Channel::LinkDiagnostics).len(), 1);
+    let joint_rows = rows(Channel::JointState);
+    assert_eq!(joint_rows.len(), 1);
+    assert!(joint_rows[0].starts_with("time_s,seq,stamp_ns,position.a1,"));
+    assert!(joint_rows[0].ends_with(",external_torque.a7"));
 
     std::fs::remove_dir_all(&dir).unwrap();
 }
