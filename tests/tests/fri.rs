@@ -39,6 +39,86 @@ fn assert_recorded_through_the_fri_link(mcap: &Path) {
             .all(|s| s.status & status::SIMULATED == 0),
         "a state came from the simulated plant"
     );
+    assert_recorded_joints_are_the_arms(&recorded);
+}
+
+/// The recorded joints are the ones the KRC measured: one per cycle beside the link
+/// diagnostics, finite, moving with the arm, and through the LWR 4+ kinematics and the
+/// default mounting exactly at the TCP the state of the same cycle reports (the emulator
+/// computes the measured flange from the very joints it reports).
+fn assert_recorded_joints_are_the_arms(recorded: &recorder::Run) {
+    let joints = &recorded.joint_states;
+    assert!(!joints.is_empty(), "no joint states recorded");
+    assert!(
+        joints.len().abs_diff(recorded.link_diagnostics.len()) <= 1,
+        "{} joint states, {} link diagnostics",
+        joints.len(),
+        recorded.link_diagnostics.len()
+    );
+    let mounting = fri_driver::mounting::Mounting::default();
+    let mut compared = 0;
+    let mut low = [f64::INFINITY; 7];
+    let mut high = [f64::NEG_INFINITY; 7];
+    let mut largest_external: f64 = 0.0;
+    for j in joints {
+        for array in [
+            &j.position,
+            &j.commanded_position,
+            &j.torque,
+            &j.external_torque,
+        ] {
+            assert!(array.iter().all(|v| v.is_finite()), "seq {}: {j:?}", j.seq);
+        }
+        for (axis, q) in j.position.iter().enumerate() {
+            low[axis] = low[axis].min(*q);
+            high[axis] = high[axis].max(*q);
+        }
+        largest_external = j
+            .external_torque
+            .iter()
+            .fold(largest_external, |m, t| m.max(t.abs()));
+        let Ok(index) = recorded.states.binary_search_by_key(&j.seq, |s| s.seq) else {
+            continue;
+        };
+        let state = &recorded.states[index];
+        assert_eq!(state.stamp_ns, j.stamp_ns, "seq {}", j.seq);
+        let q = fri_driver::lwr::JointVector::from_column_slice(&j.position);
+        let tcp = mounting.tcp_in_world(&fri_driver::lwr::forward_kinematics(&q));
+        let p = tcp.translation.vector;
+        let r = state.tcp_pose.position;
+        let off = ((p.x - r[0]).powi(2) + (p.y - r[1]).powi(2) + (p.z - r[2]).powi(2)).sqrt();
+        // The wire's f32: well under a micrometre of a TCP a metre out.
+        assert!(
+            off < 1e-5,
+            "seq {}: joints put the TCP {off} m off: {p:?} for {r:?} (flange {:?})",
+            j.seq,
+            fri_driver::lwr::forward_kinematics(&q)
+        );
+        let o = state.tcp_pose.orientation;
+        let c = tcp.rotation.coords;
+        let dot = (c[0] * o[0] + c[1] * o[1] + c[2] * o[2] + c[3] * o[3]).abs();
+        let angle = 2.0 * dot.min(1.0).acos();
+        assert!(
+            angle < 1e-4,
+            "seq {}: joints turn the TCP by {angle} rad",
+            j.seq
+        );
+        compared += 1;
+    }
+    assert!(
+        compared * 10 >= joints.len() * 9,
+        "{compared} of {} joint states had their robot state recorded",
+        joints.len()
+    );
+    let travel = (0..7).map(|a| high[a] - low[a]).fold(0.0, f64::max);
+    assert!(
+        travel > 0.01,
+        "the joints hardly moved: {low:?} .. {high:?}"
+    );
+    assert!(
+        largest_external > 0.1,
+        "no external joint torque during a push: {largest_external} N·m"
+    );
 }
 
 #[test]
