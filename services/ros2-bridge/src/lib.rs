@@ -23,8 +23,8 @@ use anyhow::{bail, Context, Result};
 use runtime::ipc::{Inbox, Outbox, TopicKind, MAX_BUFFER};
 use shared_types::robot::DEFAULT_ROS2_RATE_HZ;
 use shared_types::{
-    ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, OperatorRequest, RequestKind,
-    RobotState, Topics, TwistCommand,
+    ActionCommand, ActionStatus, JointState, LinkDiagnostics, ObjectPoses, OperatorRequest,
+    RequestKind, RobotState, Topics, TwistCommand,
 };
 
 use relay::{Outgoing, Relay};
@@ -93,6 +93,7 @@ struct Ports {
     commands: Inbox<TwistCommand>,
     objects: Inbox<ObjectPoses>,
     links: Inbox<LinkDiagnostics>,
+    joints: Inbox<JointState>,
     actions: Inbox<ActionCommand>,
     statuses: Inbox<ActionStatus>,
     requests: Outbox<OperatorRequest>,
@@ -108,6 +109,7 @@ impl Ports {
             commands: Inbox::open_with_buffer(node, &topics.twist_command(), deep, MAX_BUFFER)?,
             objects: Inbox::open(node, &topics.object_poses(), TopicKind::Cyclic)?,
             links: Inbox::open_with_buffer(node, &topics.link_diagnostics(), deep, MAX_BUFFER)?,
+            joints: Inbox::open_with_buffer(node, &topics.joint_state(), deep, MAX_BUFFER)?,
             actions: Inbox::open(node, &topics.action_command(), TopicKind::Ordered)?,
             statuses: Inbox::open(node, &topics.action_status(), TopicKind::Ordered)?,
             requests: Outbox::open(node, &topics.operator_request(), TopicKind::Ordered)?,
@@ -134,6 +136,9 @@ impl Ports {
         }
         while let Some(link) = self.links.next()? {
             relay.on_link(&link, out);
+        }
+        while let Some(joints) = self.joints.next()? {
+            relay.on_joints(&joints, out);
         }
         Ok(())
     }

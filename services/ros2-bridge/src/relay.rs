@@ -4,11 +4,12 @@
 
 use std::collections::VecDeque;
 
-use ros2_msgs::standard::Header;
-use ros2_msgs::standard::{PoseStamped, TfMessage, Time, TwistStamped, WrenchStamped};
+use ros2_msgs::standard::{
+    Header, JointState as Joints, PoseStamped, TfMessage, Time, TwistStamped, WrenchStamped,
+};
 use ros2_msgs::{convert, Frames, StampClock, Stamped};
 use shared_types::{
-    ActionCommand, ActionStatus, LinkDiagnostics, ObjectPoses, RobotState, TwistCommand,
+    ActionCommand, ActionStatus, JointState, LinkDiagnostics, ObjectPoses, RobotState, TwistCommand,
 };
 
 /// One message for ROS 2.
@@ -32,6 +33,8 @@ pub enum Outgoing {
     Status(Stamped<ActionStatus>),
     /// `…/link_diagnostics`.
     Link(Stamped<LinkDiagnostics>),
+    /// `…/joint_states`.
+    Joints(Joints),
 }
 
 /// Lets one message through per period of a stream's own time.
@@ -86,6 +89,7 @@ pub struct Relay {
     states: Decimator,
     commands: Decimator,
     links: Decimator,
+    joints: Decimator,
     /// (seq, plant ns) of the newest states.
     stamps: VecDeque<(u64, u64)>,
     objects: Option<ObjectPoses>,
@@ -106,6 +110,7 @@ impl Relay {
             states: Decimator::new(period_ns),
             commands: Decimator::new(period_ns),
             links: Decimator::new(period_ns),
+            joints: Decimator::new(period_ns),
             stamps: VecDeque::with_capacity(STAMPS_KEPT),
             objects: None,
             newest_seq: None,
@@ -227,6 +232,19 @@ impl Relay {
                 header: self.header(plant_ns),
                 message: *link,
             }));
+        }
+    }
+}
+
+impl Relay {
+    /// The arm's joints, decimated like the states.
+    pub fn on_joints(&mut self, joints: &JointState, out: &mut Vec<Outgoing>) {
+        let plant_ns = self.plant_ns_of(joints.seq);
+        if self.joints.due(plant_ns) {
+            out.push(Outgoing::Joints(ros2_msgs::convert::joint_state(
+                joints,
+                self.stamp(plant_ns),
+            )));
         }
     }
 }

@@ -10,7 +10,7 @@ use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
     Subscription,
 };
-use ros2_msgs::standard::{Empty, PoseStamped, TfMessage, TwistStamped, WrenchStamped};
+use ros2_msgs::standard::{Empty, JointState, PoseStamped, TfMessage, TwistStamped, WrenchStamped};
 use ros2_msgs::topics::Qos;
 use ros2_msgs::{RosTopic, Stamped};
 use serde::Serialize;
@@ -78,6 +78,7 @@ pub(crate) struct Ros {
     action: Publisher<Stamped<ActionCommand>>,
     status: Publisher<Stamped<ActionStatus>>,
     link: Publisher<Stamped<LinkDiagnostics>>,
+    joints: Publisher<JointState>,
     stop: Subscription<Empty>,
     stop_topic: String,
     published: u64,
@@ -120,6 +121,7 @@ impl Ros {
             action: publisher(&mut node, namespace, RosTopic::ActionCommand)?,
             status: publisher(&mut node, namespace, RosTopic::ActionStatus)?,
             link: publisher(&mut node, namespace, RosTopic::LinkDiagnostics)?,
+            joints: publisher(&mut node, namespace, RosTopic::JointStates)?,
             stop,
             stop_topic: RosTopic::Stop.name(namespace),
             published: 0,
@@ -140,6 +142,7 @@ impl Ros {
             Outgoing::Action(m) => self.action.publish(m).is_ok(),
             Outgoing::Status(m) => self.status.publish(m).is_ok(),
             Outgoing::Link(m) => self.link.publish(m).is_ok(),
+            Outgoing::Joints(m) => self.joints.publish(m).is_ok(),
         };
         if sent {
             self.published += 1;

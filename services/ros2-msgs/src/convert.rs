@@ -1,10 +1,11 @@
 //! The stack's messages as the standard ROS 2 ones, with their frames and stamps. Pure
 //! functions: the bridge publishes what they return, the rosbag2 export writes it.
 
-use shared_types::{Frame, ObjectPoses, RobotState, TwistCommand};
+use shared_types::describe::JOINTS7;
+use shared_types::{Frame, JointState, ObjectPoses, RobotState, TwistCommand};
 
 use crate::standard::{
-    Header, PoseStamped, TfMessage, Time, TransformStamped, TwistStamped, WrenchStamped,
+    self, Header, PoseStamped, TfMessage, Time, TransformStamped, TwistStamped, WrenchStamped,
 };
 
 /// The tf frame names of one stack. `world` is shared by every stack on the network; the
@@ -129,4 +130,17 @@ pub fn transforms(
         }
     }
     TfMessage { transforms }
+}
+
+/// The arm's joints as `sensor_msgs/msg/JointState`: the measured positions and torques under
+/// KUKA's axis names (the velocities are not measured, so the list is empty, as the message
+/// allows).
+pub fn joint_state(joints: &JointState, stamp: Time) -> standard::JointState {
+    standard::JointState {
+        header: header(stamp, ""),
+        name: JOINTS7.names.iter().map(|n| n.to_string()).collect(),
+        position: joints.position.to_vec(),
+        velocity: Vec::new(),
+        effort: joints.torque.to_vec(),
+    }
 }

@@ -6,7 +6,9 @@ use shared_types::describe::Described;
 use shared_types::{ActionCommand, ActionStatus, LinkDiagnostics, RobotState, TwistCommand};
 
 use crate::own;
-use crate::standard::{Empty, PoseStamped, RosMessage, TfMessage, TwistStamped, WrenchStamped};
+use crate::standard::{
+    Empty, JointState, PoseStamped, RosMessage, TfMessage, TwistStamped, WrenchStamped,
+};
 
 /// How a topic is delivered.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -98,13 +100,15 @@ pub enum RosTopic {
     ActionStatus,
     /// The robot link's health, `pushstack_msgs/msg/LinkDiagnostics` (FRI only).
     LinkDiagnostics,
+    /// The arm's joints, `sensor_msgs/msg/JointState` (FRI only).
+    JointStates,
     /// Hold the robot and end the task: `std_msgs/msg/Empty`.
     Stop,
 }
 
 impl RosTopic {
     /// Every topic, in the README's order.
-    pub const ALL: [RosTopic; 10] = [
+    pub const ALL: [RosTopic; 11] = [
         RosTopic::Wrench,
         RosTopic::TcpPose,
         RosTopic::TwistCommand,
@@ -114,6 +118,7 @@ impl RosTopic {
         RosTopic::ActionCommand,
         RosTopic::ActionStatus,
         RosTopic::LinkDiagnostics,
+        RosTopic::JointStates,
         RosTopic::Stop,
     ];
 
@@ -129,6 +134,7 @@ impl RosTopic {
             RosTopic::ActionCommand => "action_command",
             RosTopic::ActionStatus => "action_status",
             RosTopic::LinkDiagnostics => "link_diagnostics",
+            RosTopic::JointStates => "joint_states",
             RosTopic::Stop => "stop",
         }
     }
@@ -155,6 +161,7 @@ impl RosTopic {
             RosTopic::ActionCommand => own::type_name(ActionCommand::RECORD),
             RosTopic::ActionStatus => own::type_name(ActionStatus::RECORD),
             RosTopic::LinkDiagnostics => own::type_name(LinkDiagnostics::RECORD),
+            RosTopic::JointStates => JointState::TYPE.into(),
             RosTopic::Stop => Empty::type_name(),
         }
     }
@@ -200,6 +207,9 @@ impl RosTopic {
             RosTopic::ActionCommand => "each action the supervisor sends",
             RosTopic::ActionStatus => "each action's start and end, with its reason",
             RosTopic::LinkDiagnostics => "FRI link health (FRI plant only)",
+            RosTopic::JointStates => {
+                "measured joint positions (rad) and torques (N·m), `a1`..`a7` (FRI plant only)"
+            }
             RosTopic::Stop => "any message holds the robot and ends the task",
         }
     }
