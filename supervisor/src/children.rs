@@ -14,6 +14,7 @@ use fri_driver::driver::{DriverArgs, KrcWrenchFrame, Mode, TauZSource};
 use fri_driver::mounting::{MountingArgs, Triple};
 use krc_emulator::sim::KrcSimArgs;
 use recorder::RecorderArgs;
+use ros2_bridge::BridgeArgs;
 use runtime::rt::{CoreMap, CONTROLLER_PRIORITY, KRC_PRIORITY, PLANT_PRIORITY};
 use runtime::service::ServiceArgs;
 use runtime::wait::{WaitSettings, WaitStrategy};
@@ -48,6 +49,13 @@ impl Child for ControllerArgs {
 
 impl Child for RecorderArgs {
     const NAME: &'static str = "recorder";
+    fn args(&self) -> Vec<String> {
+        self.to_args()
+    }
+}
+
+impl Child for BridgeArgs {
+    const NAME: &'static str = "ros2-bridge";
     fn args(&self) -> Vec<String> {
         self.to_args()
     }
@@ -247,6 +255,22 @@ pub fn recorder(
         out: out.map(Path::to_path_buf),
         task: Some(spec.task_file.clone()),
         foxglove,
+        parent_pid: Some(own_pid()),
+        cpu,
+    }
+}
+
+/// The ROS 2 bridge of the stack, as the robot file's `[ros2]` section sets it up, on the
+/// recorder's CPU (off the plant's).
+pub fn ros2_bridge(spec: &StackSpec, cpu: Option<usize>) -> BridgeArgs {
+    let ros2 = &spec.robot.ros2;
+    BridgeArgs {
+        instance: spec.instance.clone(),
+        task: Some(spec.task_file.clone()),
+        namespace: ros2.namespace.clone(),
+        domain_id: ros2.domain_id,
+        rate_hz: ros2.rate_hz,
+        interface: ros2.interface,
         parent_pid: Some(own_pid()),
         cpu,
     }

@@ -64,6 +64,14 @@ pub enum Fault {
         /// s.
         seconds: f64,
     },
+    /// An operator outside the stack asked it to hold (a ROS 2 stop): the task ends with the
+    /// robot held.
+    OperatorStop {
+        /// Where the request came from.
+        source: String,
+        /// The newest state the bridge had seen when it came.
+        state: u64,
+    },
     /// A termination signal reached the supervisor.
     Interrupted {
         /// The signal number.
@@ -97,6 +105,10 @@ impl fmt::Display for Fault {
             ),
             Fault::ProtectiveStop(stop) => write!(f, "protective stop: {stop}"),
             Fault::TaskTimeout { seconds } => write!(f, "task timeout of {seconds} s (plant time) passed"),
+            Fault::OperatorStop { source, state } => write!(
+                f,
+                "stopped on an operator request ({source}) received at state {state}: robot held"
+            ),
             Fault::Interrupted { signal } => write!(f, "interrupted by signal {signal}"),
         }
     }
@@ -170,7 +182,8 @@ pub struct Watch {
     pub last_truth: Option<ObjectPoses>,
     /// The newest link diagnostics (hardware driver only).
     pub last_link: Option<LinkDiagnostics>,
-    last_command: Option<TwistCommand>,
+    /// The newest twist command.
+    pub last_command: Option<TwistCommand>,
     last_change: Instant,
     last_liveness: Instant,
     /// When the plant was launched: its first state is due within a start step of it.

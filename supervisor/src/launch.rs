@@ -89,6 +89,17 @@ impl Services {
         Some((service, status))
     }
 
+    /// The exit status of the service `name`, if it has exited since the last look.
+    pub fn poll_exited_service(&mut self, name: &str) -> Option<ExitStatus> {
+        let service = self
+            .list
+            .iter_mut()
+            .find(|s| s.name == name && s.exited.is_none())?;
+        let status = service.child.try_wait().ok().flatten()?;
+        service.exited = Some(status);
+        Some(status)
+    }
+
     /// Waits up to `within` for the running service `name` to exit; its status if it did.
     fn wait_for_exit(&mut self, name: &str, within: Duration) -> Option<ExitStatus> {
         let service = self

@@ -115,6 +115,10 @@ pub enum Command {
         #[arg(long, value_name = "ADDR", num_args = 0..=1,
               default_missing_value = DEFAULT_FOXGLOVE_ADDRESS)]
         foxglove: Option<std::net::SocketAddr>,
+        /// Publish the run to ROS 2 over DDS (the robot file's `[ros2]` section sets the
+        /// namespace, domain, rate and interface), and hear a stop from ROS 2.
+        #[arg(long)]
+        ros2: bool,
         /// Print only the summary.
         #[arg(long)]
         quiet: bool,
@@ -228,6 +232,9 @@ pub enum Command {
     /// (internal) The recorder service.
     #[command(hide = true)]
     Recorder(recorder::RecorderArgs),
+    /// (internal) The ROS 2 bridge service.
+    #[command(hide = true, name = "ros2-bridge")]
+    Ros2Bridge(ros2_bridge::BridgeArgs),
     /// (internal) The FRI driver service: the plant on a KUKA LWR 4+.
     #[command(hide = true, name = "fri-driver")]
     FriDriver(fri_driver::driver::DriverArgs),
@@ -393,6 +400,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
         Command::Plant(args) => runtime::service::exit_code(sim_plant::main_with(args)),
         Command::Controller(args) => runtime::service::exit_code(controller::main_with(args)),
         Command::Recorder(args) => runtime::service::exit_code(recorder::main_with(args)),
+        Command::Ros2Bridge(args) => runtime::service::exit_code(ros2_bridge::main_with(args)),
         Command::FriDriver(args) => {
             runtime::service::exit_code(fri_driver::driver::main_with(args))
         }
@@ -475,6 +483,7 @@ pub fn main_with(cli: Cli) -> ExitCode {
             cpu,
             record,
             foxglove,
+            ros2,
             plant,
             krc,
             robot,
@@ -506,13 +515,14 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 tau_z_source,
                 tool_offset,
             };
-            let robot = match robot::resolve(&task, &flags) {
+            let mut robot = match robot::resolve(&task, &flags) {
                 Ok(robot) => robot,
                 Err(e) => {
                     eprintln!("error: {e}");
                     return ExitCode::from(EXIT_BAD_INPUT);
                 }
             };
+            robot.ros2.enabled |= ros2;
             let fri = plant == "fri";
             let clock = clock.unwrap_or(if fri {
                 ClockMode::Realtime

@@ -101,6 +101,17 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
             "live view: ws://{address} (Foxglove: Open connection, Foxglove WebSocket)"
         ));
     }
+    let ros2 = &options.robot.ros2;
+    if ros2.enabled {
+        reporter.line(&format!(
+            "ROS 2: topics under {} on DDS domain {} ({}); `ros2 topic pub --once {} std_msgs/msg/Empty` stops the task",
+            ros2.namespace,
+            ros2.domain_id,
+            ros2.interface
+                .map_or("every interface but loopback".to_string(), |a| format!("interface {a}")),
+            ros2_msgs::RosTopic::Stop.name(&ros2.namespace),
+        ));
+    }
     let ending = supervise(&mut stack, task, options, &mut reporter)?;
 
     // Safe stop. In lockstep after a completed sequence the plant is frozen, waiting for the
@@ -109,9 +120,17 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     // an action the controller failed: it then waits for the next action before answering.
     // Otherwise (a fault) the controller is told to hold still first.
     let frozen = options.clock == ClockMode::Lockstep && matches!(ending, Ending::Verdict(_));
+    let confirm = matches!(ending, Ending::Held(_));
     let failure = ending.failure();
     if !frozen {
         let _ = stack.hold();
+    }
+    // An operator's stop finds the stack healthy: the robot is seen held before the services
+    // are stopped, so the stop is a controlled hold, not a shutdown in motion.
+    if confirm && !stack.confirm_held(HOLD_CONFIRMATION)? {
+        tracing::warn!(
+            "the plant did not report holding within {HOLD_CONFIRMATION:?}; stopping it"
+        );
     }
     reporter.finish();
     stack.watch.poll()?;
@@ -172,8 +191,14 @@ pub(crate) fn launch(stack: &mut Stack, options: &RunOptions, exe: &Path) -> Res
             children::lockstep_placements(options.cpu.or_else(picked))
         }
     };
+    let off_plant_cpu = children::recorder_cpu(placed.plant.cpu, &cpus);
+    // The bridge only subscribes and never holds up a start: DDS discovery takes its own
+    // time, and the task does not wait for ROS 2.
+    if spec.robot.ros2.enabled {
+        stack.launch(exe, &children::ros2_bridge(&spec, off_plant_cpu))?;
+    }
     if options.record.is_some() || options.foxglove.is_some() {
-        let cpu = children::recorder_cpu(placed.plant.cpu, &cpus);
+        let cpu = off_plant_cpu;
         let recorder = children::recorder(&spec, options.record.as_deref(), options.foxglove, cpu);
         stack.launch(exe, &recorder)?;
         if !recorder::wait_until_ready(&spec.instance, options.start_step)? {
@@ -213,6 +238,8 @@ enum Ending {
     Verdict(Verdict),
     /// A fault the supervisor saw.
     Fault(String),
+    /// An operator's request to hold (why, in words).
+    Held(String),
 }
 
 impl Ending {
@@ -220,7 +247,9 @@ impl Ending {
     fn failure(self) -> Option<String> {
         match self {
             Ending::Verdict(Verdict::Completed) => None,
-            Ending::Verdict(Verdict::Failed(why)) | Ending::Fault(why) => Some(why),
+            Ending::Verdict(Verdict::Failed(why)) | Ending::Fault(why) | Ending::Held(why) => {
+                Some(why)
+            }
         }
     }
 }
@@ -244,13 +273,24 @@ fn supervise(
         return Ok(Ending::Verdict(verdict));
     }
     loop {
+        if let Some(status) = stack.services.poll_exited_service(BRIDGE) {
+            // Not a safety component: the push goes on, only the ROS 2 view is lost.
+            reporter.line(&format!(
+                "[{:8.3} s] WARNING: the ROS 2 bridge exited ({status}); the task goes on without it",
+                stack.watch.plant_time()
+            ));
+            tracing::warn!(%status, "the ROS 2 bridge exited; the task goes on");
+        }
         if let Some(fault) = fault(stack, task, &options.plant)? {
             // Said the moment it is seen; the safe stop follows.
             reporter.line(&format!(
                 "[{:8.3} s] FAULT: {fault}",
                 stack.watch.plant_time()
             ));
-            return Ok(Ending::Fault(fault.to_string()));
+            return Ok(match fault {
+                Fault::OperatorStop { .. } => Ending::Held(fault.to_string()),
+                _ => Ending::Fault(fault.to_string()),
+            });
         }
         while let Some((step, report)) = stack.next_report()? {
             if let Some(verdict) = tell(reporter, &stack.sequencer, step, &report) {
@@ -266,6 +306,12 @@ fn supervise(
     }
 }
 
+/// How long the plant may take to report the hold an operator's stop asked for.
+const HOLD_CONFIRMATION: Duration = Duration::from_secs(1);
+
+/// The service name of the ROS 2 bridge.
+const BRIDGE: &str = <ros2_bridge::BridgeArgs as children::Child>::NAME;
+
 /// How long a plant that announced its shutdown may take to exit (the FRI driver answers the
 /// KRC for 200 ms after it leaves command mode).
 const PLANT_EXIT_GRACE: Duration = Duration::from_secs(1);
@@ -275,6 +321,12 @@ fn fault(stack: &mut Stack, task: &ResolvedTask, plant: &PlantChoice) -> Result<
     if signals::stop_requested() {
         return Ok(Some(Fault::Interrupted {
             signal: signals::stop_signal(),
+        }));
+    }
+    if let Some(request) = stack.next_hold_request()? {
+        return Ok(Some(Fault::OperatorStop {
+            source: request.source().to_string(),
+            state: request.state_seq,
         }));
     }
     if let Some((service, status)) = stack

@@ -11,7 +11,9 @@ use runtime::ipc::{Inbox, Outbox, TopicKind};
 use runtime::ClockMode;
 use shared_types::robot::RobotFile;
 use shared_types::schema::ResolvedTask;
-use shared_types::{ActionCommand, ActionOrder, ActionStatus, Topics, UnknownCode};
+use shared_types::{
+    ActionCommand, ActionOrder, ActionStatus, OperatorRequest, RequestKind, Topics, UnknownCode,
+};
 
 use crate::children::{Child, StackSpec};
 use crate::health::{Limits, Watch};
@@ -49,6 +51,7 @@ pub struct Stack<'t> {
     spec: StackSpec,
     actions: Outbox<ActionCommand>,
     reports: Inbox<ActionStatus>,
+    requests: Inbox<OperatorRequest>,
     /// The health watch, with the newest state and ground truth.
     pub watch: Watch,
     /// The launched services.
@@ -83,6 +86,11 @@ impl<'t> Stack<'t> {
             .with_context(|| format!("cannot write {}", robot_file.display()))?;
         let node = runtime::ipc::node("supervisor", instance)?;
         let (actions, reports, watch) = supervisor_ports(&node, instance, clock)?;
+        let requests = Inbox::open(
+            &node,
+            &Topics::new(instance).operator_request(),
+            TopicKind::Ordered,
+        )?;
         Ok(Self {
             task,
             spec: StackSpec {
@@ -94,6 +102,7 @@ impl<'t> Stack<'t> {
             },
             actions,
             reports,
+            requests,
             watch,
             services: Services::default(),
             sequencer: Sequencer::for_task(task),
@@ -147,10 +156,52 @@ impl<'t> Stack<'t> {
         }
     }
 
+    /// The next request to hold from outside the stack (a bridge), if one came. Requests of
+    /// unknown kinds are refused with a warning: nothing from outside starts or steers a task.
+    pub fn next_hold_request(&mut self) -> Result<Option<OperatorRequest>> {
+        while let Some(request) = self.requests.next()? {
+            match RequestKind::try_from(request.kind) {
+                Ok(RequestKind::Hold) => return Ok(Some(request)),
+                Err(e) => tracing::warn!(
+                    "ignoring an operator request from {}: {e}",
+                    request.source()
+                ),
+            }
+        }
+        Ok(None)
+    }
+
     /// Tell the controller to hold still: an idle action after the sequence.
     pub fn hold(&self) -> Result<()> {
         self.actions
             .send(ActionOrder::idle(self.sequencer.len() as u64 + 1).command())
+    }
+
+    /// Wait up to `within` until the plant has applied the controller's hold (after
+    /// [`Stack::hold`]): a zero twist, or the plant's own hold, in the states after the call.
+    /// Whether it did.
+    pub fn confirm_held(&mut self, within: Duration) -> Result<bool> {
+        let until = std::time::Instant::now() + within;
+        let asked_at = self.watch.last_state.map_or(0, |s| s.seq);
+        loop {
+            self.watch.poll()?;
+            let held_command = self.watch.last_command.filter(|c| {
+                let still = c.twist == shared_types::Twist::default()
+                    || c.flags & shared_types::command_flags::HOLD != 0;
+                still && c.answers_state > asked_at
+            });
+            if let (Some(command), Some(state)) = (held_command, self.watch.last_state) {
+                let applied = state.applied_command_seq != u64::MAX
+                    && state.applied_command_seq >= command.seq;
+                if applied || state.status & shared_types::status::HOLDING != 0 {
+                    return Ok(true);
+                }
+            }
+            if std::time::Instant::now() >= until {
+                return Ok(false);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
     }
 
     /// Wait a little for the next report, then let late subscribers see the actions sent.

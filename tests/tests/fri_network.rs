@@ -15,70 +15,15 @@ use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+use common::netns::{in_host, ip, Hosts};
 use common::{scratch, supervisor_exe};
 
-/// The test's hosts; dropping it removes them (and with them their veth pairs).
-struct Hosts {
-    names: Vec<String>,
-}
-
-impl Hosts {
-    fn name(&self, role: &str) -> String {
-        format!("ps-{role}-{}", std::process::id())
-    }
-}
-
-impl Drop for Hosts {
-    fn drop(&mut self) {
-        for name in &self.names {
-            let _ = Command::new("ip").args(["netns", "del", name]).output();
-        }
-    }
-}
-
-fn ip(args: &[&str]) {
-    let output = Command::new("ip")
-        .args(args)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run `ip` (iproute2): {e}"));
-    assert!(
-        output.status.success(),
-        "ip {}: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&output.stderr)
-    );
-}
-
-/// Build the three hosts. Fails with the reason when the machine does not let us (not root,
-/// no iproute2): this test never passes without having run.
-fn build_hosts() -> Hosts {
-    // SAFETY: geteuid(2) cannot fail.
-    assert_eq!(
-        unsafe { libc::geteuid() },
-        0,
-        "building network namespaces needs root; this test cannot run as another user"
-    );
-    let mut hosts = Hosts { names: Vec::new() };
-    let (lab, krc, rogue) = (hosts.name("lab"), hosts.name("krc"), hosts.name("rogue"));
-    for name in [&lab, &krc, &rogue] {
-        ip(&["netns", "add", name]);
-        hosts.names.push(name.clone());
-        ip(&["-n", name, "link", "set", "lo", "up"]);
-    }
+/// Build the three hosts: the lab PC, the KRC and a rogue host behind the lab PC.
+fn build_hosts() -> (Hosts, [String; 3]) {
+    let mut hosts = Hosts::new();
+    let (lab, krc, rogue) = (hosts.add("lab"), hosts.add("krc"), hosts.add("rogue"));
     let pid = std::process::id() % 100_000;
-    let pair = |a_ns: &str, a: &str, a_addr: &str, b_ns: &str, b: &str, b_addr: &str| {
-        // Made in the first host, the far end moved to the second: no interface ever
-        // appears among the machine's own.
-        ip(&[
-            "-n", a_ns, "link", "add", a, "type", "veth", "peer", "name", b,
-        ]);
-        ip(&["-n", a_ns, "link", "set", b, "netns", b_ns]);
-        ip(&["-n", a_ns, "addr", "add", a_addr, "dev", a]);
-        ip(&["-n", b_ns, "addr", "add", b_addr, "dev", b]);
-        ip(&["-n", a_ns, "link", "set", a, "up"]);
-        ip(&["-n", b_ns, "link", "set", b, "up"]);
-    };
-    pair(
+    Hosts::link(
         &lab,
         &format!("lk{pid}"),
         "198.18.0.1/24",
@@ -86,7 +31,7 @@ fn build_hosts() -> Hosts {
         &format!("kl{pid}"),
         "198.18.0.2/24",
     );
-    pair(
+    Hosts::link(
         &lab,
         &format!("lr{pid}"),
         "198.18.1.1/24",
@@ -104,14 +49,7 @@ fn build_hosts() -> Hosts {
         "via",
         "198.18.1.1",
     ]);
-    hosts
-}
-
-/// A process of ours in host `ns`.
-fn in_host(ns: &str, exe: &Path) -> Command {
-    let mut command = Command::new("ip");
-    command.args(["netns", "exec", ns]).arg(exe);
-    command
+    (hosts, [lab, krc, rogue])
 }
 
 fn stop(mut child: Child) -> Output {
@@ -130,8 +68,7 @@ fn stop(mut child: Child) -> Output {
 
 #[test]
 fn the_default_push_runs_through_an_emulated_krc_on_another_host_and_a_third_is_ignored() {
-    let hosts = build_hosts();
-    let (lab, krc, rogue) = (hosts.name("lab"), hosts.name("krc"), hosts.name("rogue"));
+    let (hosts, [lab, krc, rogue]) = build_hosts();
     let dir = scratch("fri-network");
     let task = dir.join("task.toml");
     std::fs::write(&task, shared_types::schema::DEFAULT_TASK_TOML).unwrap();
@@ -199,10 +136,6 @@ fn the_default_push_runs_through_an_emulated_krc_on_another_host_and_a_third_is_
     );
     drop(hosts);
     for name in [&lab, &krc, &rogue] {
-        let list = Command::new("ip").args(["netns", "list"]).output().unwrap();
-        assert!(
-            !String::from_utf8_lossy(&list.stdout).contains(name.as_str()),
-            "{name} was not removed"
-        );
+        assert!(!Hosts::exists(name), "{name} was not removed");
     }
 }

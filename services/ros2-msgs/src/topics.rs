@@ -214,3 +214,24 @@ impl RosTopic {
         }
     }
 }
+
+/// The topic table as the README shows it, for the namespace `namespace`.
+pub fn markdown_table(namespace: &str) -> String {
+    let mut text =
+        String::from("| topic | type | way | rate | QoS | carries |\n|---|---|---|---|---|---|\n");
+    for topic in RosTopic::ALL {
+        let way = match topic.direction() {
+            Direction::Out => "out",
+            Direction::In => "in",
+        };
+        text.push_str(&format!(
+            "| `{}` | `{}` | {way} | {} | {} | {} |\n",
+            topic.name(namespace),
+            topic.type_name(),
+            topic.rate().describe(),
+            topic.qos().describe(),
+            topic.about()
+        ));
+    }
+    text
+}

@@ -223,3 +223,16 @@ fn topic_names_sit_under_the_namespace_but_tf() {
     assert_eq!(RosTopic::Wrench.name("/lab2/"), "/lab2/wrench");
     assert_eq!(RosTopic::Tf.name("/pushstack"), "/tf");
 }
+
+#[test]
+fn the_readme_shows_the_topic_table_as_it_is() {
+    let readme = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md"),
+    )
+    .unwrap();
+    let table = ros2_msgs::topics::markdown_table("/pushstack");
+    assert!(
+        readme.contains(&table),
+        "the README's ROS 2 topic table is out of date; it is:\n{table}"
+    );
+}

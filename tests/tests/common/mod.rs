@@ -2,6 +2,7 @@
 //! the CLI, watching a live run, reading traces.
 #![allow(dead_code)] // each test file uses a different subset
 
+pub mod netns;
 pub mod python;
 
 use std::path::{Path, PathBuf};
@@ -141,13 +142,32 @@ impl LiveRun {
 
     /// [`LiveRun::start`] with the command adjusted by `configure` before it is spawned.
     pub fn start_with(tag: &str, args: &[&str], configure: impl FnOnce(&mut Command)) -> Self {
+        Self::start_from(Command::new(supervisor_exe()), tag, args, configure)
+    }
+
+    /// [`LiveRun::start_with`] in the test host `ns` (see [`netns`]).
+    pub fn start_in_host(
+        ns: &str,
+        tag: &str,
+        args: &[&str],
+        configure: impl FnOnce(&mut Command),
+    ) -> Self {
+        Self::start_from(netns::in_host(ns, &supervisor_exe()), tag, args, configure)
+    }
+
+    /// `command` (the supervisor, or a wrapper that runs it) given `run <args>`.
+    fn start_from(
+        mut command: Command,
+        tag: &str,
+        args: &[&str],
+        configure: impl FnOnce(&mut Command),
+    ) -> Self {
         let instance = format!("{tag}-{}-{}", std::process::id(), unique());
         // Standard error goes to a file, not a pipe: the services inherit it, and a pipe whose
         // reader is gone would end them by SIGPIPE at their next log line, standing in for
         // the shutdown a test checks.
         let stderr_path = scratch("live-run").join(format!("{instance}.stderr"));
         let stderr = std::fs::File::create(&stderr_path).expect("stderr file");
-        let mut command = Command::new(supervisor_exe());
         command
             .arg("run")
             .args(["--instance", &instance])
