@@ -106,6 +106,14 @@ pub struct BenchArgs {
     /// the loop nothing.
     #[arg(long, value_name = "ADDR")]
     pub foxglove: Option<std::net::SocketAddr>,
+    /// Run the ROS 2 bridge beside the measured stack, publishing every state (rate 0) to
+    /// DDS domain `--ros2-domain`, to see what publishing to ROS 2 costs the loop. DDS
+    /// discovers by multicast: on a shared machine run the bench in a network namespace.
+    #[arg(long)]
+    pub ros2: bool,
+    /// The DDS domain of `--ros2`.
+    #[arg(long, default_value_t = 0)]
+    pub ros2_domain: u16,
     /// (internal) Run one baseline process: `timer`, `ipc-initiator`, `ipc-responder`,
     /// `udp-initiator`, `udp-responder`, `fri-remote` or `load`.
     #[arg(long, hide = true)]
@@ -160,6 +168,8 @@ impl BenchArgs {
             .flag("json", self.json)
             .flag("no-lockstep", self.no_lockstep)
             .option("foxglove", self.foxglove)
+            .flag("ros2", self.ros2)
+            .value("ros2-domain", self.ros2_domain)
             .option("peer", self.peer.as_ref())
             .option("cpu", self.cpu)
             .option("rt-priority", self.rt_priority)
@@ -549,6 +559,17 @@ fn run_stack(
         }
         notes.push(format!("served live to Foxglove on ws://{address}"));
     }
+    if args.ros2 {
+        let cpu = children::recorder_cpu(cores.plant, &runtime::rt::allowed_cpus());
+        let mut bridge = children::ros2_bridge(&spec, cpu);
+        bridge.rate_hz = 0.0;
+        bridge.domain_id = args.ros2_domain;
+        stack.launch(exe, &bridge)?;
+        notes.push(format!(
+            "every state published to ROS 2 (DDS domain {}) by the bridge",
+            args.ros2_domain
+        ));
+    }
     stack.launch(exe, &plant)?;
     stack.launch(exe, &controller)?;
     if let Some(index) = drive_stack(&mut stack, args.cycles, "plant")? {
@@ -893,6 +914,8 @@ mod tests {
             "--ports=5000,5001",
             "--parent-pid=12",
             "--foxglove=127.0.0.1:8765",
+            "--ros2",
+            "--ros2-domain=3",
         ]);
         runtime::service::check_round_trip(&[every_flag], |b| b.args.to_args()).unwrap();
     }
