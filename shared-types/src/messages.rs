@@ -797,13 +797,16 @@ impl ActionStatus {
     }
 }
 
-/// What an operator outside the stack may ask of it. Only the safe direction: a request can
-/// end a task, never start or steer one.
+/// What an operator outside the stack may ask of it: to hold and end the task, always; to
+/// start it, only where the robot file allows it. Nothing from outside steers the robot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u32)]
 pub enum RequestKind {
     /// Hold the robot still and end the task.
     Hold = 1,
+    /// Start the task a stack is waiting with: heard only when the robot file allows it
+    /// (`ros2.start_from_ros2`), and only once.
+    Start = 2,
 }
 
 impl RequestKind {
@@ -811,12 +814,13 @@ impl RequestKind {
     pub fn name(self) -> &'static str {
         match self {
             RequestKind::Hold => "hold",
+            RequestKind::Start => "start",
         }
     }
 
     /// A request code's readable names, for the forms of a message.
     pub const CODE: Code = Code {
-        name_about: "hold or unknown",
+        name_about: "hold, start or unknown",
         name: |code| RequestKind::try_from(code).ok().map(RequestKind::name),
         in_tables: true,
     };
@@ -827,6 +831,7 @@ impl TryFrom<u32> for RequestKind {
     fn try_from(code: u32) -> Result<Self, Self::Error> {
         match code {
             1 => Ok(RequestKind::Hold),
+            2 => Ok(RequestKind::Start),
             _ => Err(UnknownCode {
                 what: "request",
                 code,

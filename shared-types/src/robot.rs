@@ -76,6 +76,10 @@ pub struct RobotFile {
 pub struct Ros2 {
     /// Start the bridge with every run (the supervisor's `--ros2` does it for one run).
     pub enabled: bool,
+    /// Bring the stack up, hold the robot, and wait for a start from ROS 2
+    /// (`<namespace>/start`) before the first action. Off, nothing from ROS 2 can start a
+    /// task (the bridge does not even listen for it).
+    pub start_from_ros2: bool,
     /// The namespace of the stack's topics and the prefix of its tf frames: two stacks on one
     /// network need two namespaces.
     pub namespace: String,
@@ -99,6 +103,7 @@ impl Default for Ros2 {
     fn default() -> Self {
         Self {
             enabled: false,
+            start_from_ros2: false,
             namespace: "/pushstack".into(),
             domain_id: 0,
             rate_hz: DEFAULT_ROS2_RATE_HZ,

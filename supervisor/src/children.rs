@@ -273,6 +273,7 @@ pub fn ros2_bridge(spec: &StackSpec, cpu: Option<usize>) -> BridgeArgs {
         interface: ros2.interface,
         parent_pid: Some(own_pid()),
         cpu,
+        accept_start: ros2.start_from_ros2,
     }
 }
 

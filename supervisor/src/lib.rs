@@ -523,6 +523,12 @@ pub fn main_with(cli: Cli) -> ExitCode {
                 }
             };
             robot.ros2.enabled |= ros2;
+            if robot.ros2.start_from_ros2 && !robot.ros2.enabled {
+                eprintln!(
+                    "error: ros2.start_from_ros2 waits for a start over ROS 2: it needs the bridge (--ros2, or ros2.enabled = true)"
+                );
+                return ExitCode::from(EXIT_BAD_INPUT);
+            }
             let fri = plant == "fri";
             let clock = clock.unwrap_or(if fri {
                 ClockMode::Realtime

@@ -9,7 +9,7 @@ use runtime::rt::CoreMap;
 use runtime::{signals, ClockMode};
 use shared_types::robot::RobotFile;
 use shared_types::schema::ResolvedTask;
-use shared_types::{ActionStatus, UnknownCode};
+use shared_types::{ActionStatus, RequestKind, UnknownCode};
 
 use crate::children;
 use crate::claim::claim_instance;
@@ -269,10 +269,46 @@ fn supervise(
         .first()
         .and_then(|first| objects.iter().position(|o| o.name == *first))
         .unwrap_or(0);
-    if let Some(verdict) = stack.start()? {
+    // Where the robot file allows it, the stack comes up holding and the sequence waits for
+    // a start from ROS 2; the task's time budget counts from then.
+    let mut waiting = options.robot.ros2.enabled && options.robot.ros2.start_from_ros2;
+    let mut started_at = 0.0;
+    if waiting {
+        reporter.line(&format!(
+            "waiting for a start from ROS 2: `ros2 topic pub --once {} std_msgs/msg/Empty`",
+            ros2_msgs::RosTopic::Start.name(&options.robot.ros2.namespace)
+        ));
+    } else if let Some(verdict) = stack.start()? {
         return Ok(Ending::Verdict(verdict));
     }
     loop {
+        while let Some((kind, request)) = stack.next_request()? {
+            match kind {
+                RequestKind::Hold => {
+                    let stop = Fault::OperatorStop {
+                        source: request.source().to_string(),
+                        state: request.state_seq,
+                    };
+                    reporter.line(&format!("[{:8.3} s] {stop}", stack.watch.plant_time()));
+                    return Ok(Ending::Held(stop.to_string()));
+                }
+                RequestKind::Start if waiting => {
+                    waiting = false;
+                    started_at = stack.watch.plant_time();
+                    reporter.line(&format!(
+                        "[{started_at:8.3} s] started from ROS 2 ({})",
+                        request.source()
+                    ));
+                    if let Some(verdict) = stack.start()? {
+                        return Ok(Ending::Verdict(verdict));
+                    }
+                }
+                RequestKind::Start => tracing::warn!(
+                    "ignoring a start from {}: the task is not waiting for one",
+                    request.source()
+                ),
+            }
+        }
         if let Some(status) = stack.services.poll_exited_service(BRIDGE) {
             // Not a safety component: the push goes on, only the ROS 2 view is lost.
             reporter.line(&format!(
@@ -281,16 +317,13 @@ fn supervise(
             ));
             tracing::warn!(%status, "the ROS 2 bridge exited; the task goes on");
         }
-        if let Some(fault) = fault(stack, task, &options.plant)? {
+        if let Some(fault) = fault(stack, task, &options.plant, started_at, waiting)? {
             // Said the moment it is seen; the safe stop follows.
             reporter.line(&format!(
                 "[{:8.3} s] FAULT: {fault}",
                 stack.watch.plant_time()
             ));
-            return Ok(match fault {
-                Fault::OperatorStop { .. } => Ending::Held(fault.to_string()),
-                _ => Ending::Fault(fault.to_string()),
-            });
+            return Ok(Ending::Fault(fault.to_string()));
         }
         while let Some((step, report)) = stack.next_report()? {
             if let Some(verdict) = tell(reporter, &stack.sequencer, step, &report) {
@@ -317,16 +350,18 @@ const BRIDGE: &str = <ros2_bridge::BridgeArgs as children::Child>::NAME;
 const PLANT_EXIT_GRACE: Duration = Duration::from_secs(1);
 
 /// The first reason to stop the task, if there is one now.
-fn fault(stack: &mut Stack, task: &ResolvedTask, plant: &PlantChoice) -> Result<Option<Fault>> {
+/// The task's budget counts from plant time `started_at`, and not while it is `waiting` for
+/// its start.
+fn fault(
+    stack: &mut Stack,
+    task: &ResolvedTask,
+    plant: &PlantChoice,
+    started_at: f64,
+    waiting: bool,
+) -> Result<Option<Fault>> {
     if signals::stop_requested() {
         return Ok(Some(Fault::Interrupted {
             signal: signals::stop_signal(),
-        }));
-    }
-    if let Some(request) = stack.next_hold_request()? {
-        return Ok(Some(Fault::OperatorStop {
-            source: request.source().to_string(),
-            state: request.state_seq,
         }));
     }
     if let Some((service, status)) = stack
@@ -348,7 +383,7 @@ fn fault(stack: &mut Stack, task: &ResolvedTask, plant: &PlantChoice) -> Result<
             status: format!("{status}{why}"),
         }));
     }
-    if stack.watch.plant_time() > task.task.timeout {
+    if !waiting && stack.watch.plant_time() - started_at > task.task.timeout {
         return Ok(Some(Fault::TaskTimeout {
             seconds: task.task.timeout,
         }));

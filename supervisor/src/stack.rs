@@ -156,12 +156,12 @@ impl<'t> Stack<'t> {
         }
     }
 
-    /// The next request to hold from outside the stack (a bridge), if one came. Requests of
-    /// unknown kinds are refused with a warning: nothing from outside starts or steers a task.
-    pub fn next_hold_request(&mut self) -> Result<Option<OperatorRequest>> {
+    /// The next request from outside the stack (a bridge), if one came. Requests of unknown
+    /// kinds are refused with a warning.
+    pub fn next_request(&mut self) -> Result<Option<(RequestKind, OperatorRequest)>> {
         while let Some(request) = self.requests.next()? {
             match RequestKind::try_from(request.kind) {
-                Ok(RequestKind::Hold) => return Ok(Some(request)),
+                Ok(kind) => return Ok(Some((kind, request))),
                 Err(e) => tracing::warn!(
                     "ignoring an operator request from {}: {e}",
                     request.source()

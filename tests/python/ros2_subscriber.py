@@ -118,6 +118,7 @@ def main():
     parser.add_argument("--timeout", type=float, default=120.0)
     parser.add_argument("--silent-after", type=float, default=3.0)
     parser.add_argument("--stop-after", type=int, default=0)
+    parser.add_argument("--start-after", type=int, default=0)
     args = parser.parse_args()
 
     types = Types(args.msg_dir)
@@ -148,6 +149,10 @@ def main():
         "twist_command": reader("twist_command", "geometry_msgs/TwistStamped"),
         "action_status": reader("action_status", "pushstack_msgs/ActionStatus", late_qos),
     }
+    start_writer = None
+    if args.start_after:
+        start_topic = Topic(participant, f"rt{ns}/start", types.get("std_msgs/Empty"))
+        start_writer = DataWriter(participant, start_topic, qos=qos)
     stop_writer = None
     if args.stop_after:
         stop_type = types.get("std_msgs/Empty")
@@ -156,6 +161,7 @@ def main():
 
     out = {name: [] for name in readers}
     out["stop_sent"] = None
+    out["start_sent"] = None
     started = time.monotonic()
     last = None
     while time.monotonic() - started < args.timeout:
@@ -207,6 +213,10 @@ def main():
                     )
         if got:
             last = time.monotonic()
+        if start_writer is not None and out["start_sent"] is None:
+            if len(out["robot_state"]) >= args.start_after:
+                start_writer.write(types.get("std_msgs/Empty")(structure_needs_at_least_one_member=0))
+                out["start_sent"] = out["robot_state"][-1][2]
         if stop_writer is not None and out["stop_sent"] is None:
             if len(out["wrench"]) >= args.stop_after:
                 stop_writer.write(types.get("std_msgs/Empty")(structure_needs_at_least_one_member=0))

@@ -321,6 +321,51 @@ fn a_bridge_killed_mid_run_leaves_the_push_unharmed_and_is_reported_as_a_warning
     assert!(!stdout.contains("FAULT"), "{stdout}");
 }
 
+#[test]
+fn a_stack_told_to_wait_starts_on_a_start_from_ros_2_and_not_before() {
+    let (hosts, lab, ros) = build_hosts("d4", 7);
+    let dir = scratch("ros2-start");
+    let robot = robot_file(&dir, 44, 7);
+    let mut text = std::fs::read_to_string(&robot).unwrap();
+    text.push_str("start_from_ros2 = true\n");
+    std::fs::write(&robot, text).unwrap();
+    // 2 s of states at 100 Hz, the robot waiting.
+    let subscriber = start_subscriber(&ros, 44, 7, &["--start-after=200"]);
+    let run = in_host(&lab, &common::supervisor_exe())
+        .arg("run")
+        .args(["--ros2", "--clock", "realtime"])
+        .arg(format!("--robot={}", robot.display()))
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("run the supervisor");
+    let got = received(subscriber);
+    drop(hosts);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let context = format!("{stdout}\n{}", String::from_utf8_lossy(&run.stderr));
+    assert_eq!(run.status.code(), Some(0), "{context}");
+    let sent_at = got["start_sent"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no start sent: {context}"));
+    let waiting = stdout
+        .find("waiting for a start from ROS 2")
+        .unwrap_or_else(|| panic!("{context}"));
+    let started = stdout
+        .find("started from ROS 2 (ros2 /pushstack/start")
+        .unwrap_or_else(|| panic!("{context}"));
+    let first_phase = stdout.find("phase 1/4: reach").unwrap();
+    assert!(waiting < started && started < first_phase, "{context}");
+    // The first action came only after the start was sent (at state `sent_at`).
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("phase 1/4: reach"))
+        .unwrap();
+    let reach_at = common::plant_time_of(line.trim());
+    assert!(
+        reach_at * 1000.0 >= sent_at as f64,
+        "reach at {reach_at} s, the start sent at state {sent_at}: {context}"
+    );
+}
+
 /// Bad `[ros2]` settings are refused before anything starts, naming the field.
 #[test]
 fn a_mistyped_ros2_section_is_refused_with_the_field_named() {
@@ -332,12 +377,13 @@ fn a_mistyped_ros2_section_is_refused_with_the_field_named() {
         ("[ros2]\nrate_hz = -1.0\n", "ros2.rate_hz"),
         ("[ros2]\ninterface = \"127.0.0.1\"\n", "ros2.interface"),
         ("[ros2]\nrate = 10.0\n", "rate"),
+        ("[ros2]\nstart_from_ros2 = true\n", "ros2.start_from_ros2"),
     ] {
         let robot = dir.join("robot.toml");
         std::fs::write(&robot, text).unwrap();
+        // Refused when the file is read: no bridge, no DDS, no namespace needed.
         let output = Command::new(common::supervisor_exe())
             .arg("run")
-            .arg("--ros2")
             .arg(format!("--robot={}", robot.display()))
             .output()
             .unwrap();

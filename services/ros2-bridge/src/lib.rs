@@ -24,7 +24,7 @@ use runtime::ipc::{Inbox, Outbox, TopicKind, MAX_BUFFER};
 use shared_types::robot::DEFAULT_ROS2_RATE_HZ;
 use shared_types::{
     ActionCommand, ActionStatus, JointState, LinkDiagnostics, ObjectPoses, OperatorRequest,
-    RequestKind, RobotState, Topics, TwistCommand,
+    RobotState, Topics, TwistCommand,
 };
 
 use relay::{Outgoing, Relay};
@@ -69,6 +69,9 @@ pub struct BridgeArgs {
     /// Pin the process to this CPU (the one off the plant's).
     #[arg(long)]
     pub cpu: Option<usize>,
+    /// Listen for a start on `<namespace>/start` (the robot file's `ros2.start_from_ros2`).
+    #[arg(long)]
+    pub accept_start: bool,
 }
 
 impl BridgeArgs {
@@ -83,6 +86,7 @@ impl BridgeArgs {
             .option("interface", self.interface)
             .option("parent-pid", self.parent_pid)
             .option("cpu", self.cpu)
+            .flag("accept-start", self.accept_start)
             .into_args()
     }
 }
@@ -214,7 +218,12 @@ pub fn main_with(args: BridgeArgs) -> Result<()> {
     let frames = ros2_msgs::Frames::new(&args.namespace, &object_names(args.task.as_ref())?);
     let node = runtime::ipc::node(ROLE, &args.instance)?;
     let mut ports = Ports::open(&node, &Topics::new(&args.instance))?;
-    let mut ros = ros::Ros::open(&args.namespace, args.domain_id, args.interface)?;
+    let mut ros = ros::Ros::open(
+        &args.namespace,
+        args.domain_id,
+        args.interface,
+        args.accept_start,
+    )?;
     tracing::info!(
         namespace = args.namespace,
         domain = args.domain_id,
@@ -232,18 +241,19 @@ pub fn main_with(args: BridgeArgs) -> Result<()> {
         for message in out.drain(..) {
             ros.publish(message);
         }
-        while let Some(source) = ros.next_stop() {
+        while let Some((kind, source)) = ros.next_request() {
             requests += 1;
             let mut request = OperatorRequest {
                 seq: requests,
                 state_seq: relay.newest_seq().unwrap_or(0),
-                kind: RequestKind::Hold as u32,
+                kind: kind as u32,
                 ..Default::default()
             };
             request.set_source(&source);
             tracing::warn!(
                 state = request.state_seq,
-                "stop requested over ROS 2 ({source}): asking the supervisor to hold"
+                "{} requested over ROS 2 ({source}): relayed to the supervisor",
+                kind.name()
             );
             ports.requests.send(request)?;
         }
@@ -278,6 +288,7 @@ mod tests {
             "--interface=198.18.0.1",
             "--parent-pid=1",
             "--cpu=1",
+            "--accept-start",
         ]);
         let again = BridgeArgs::parse_from(
             std::iter::once("ros2-bridge".to_string()).chain(sample.to_args()),

@@ -14,7 +14,9 @@ use ros2_msgs::standard::{Empty, JointState, PoseStamped, TfMessage, TwistStampe
 use ros2_msgs::topics::Qos;
 use ros2_msgs::{RosTopic, Stamped};
 use serde::Serialize;
-use shared_types::{ActionCommand, ActionStatus, LinkDiagnostics, RobotState, TwistCommand};
+use shared_types::{
+    ActionCommand, ActionStatus, LinkDiagnostics, RequestKind, RobotState, TwistCommand,
+};
 
 use crate::relay::Outgoing;
 
@@ -67,6 +69,18 @@ fn publisher<M: Serialize>(
         .with_context(|| format!("cannot publish {}", topic.name(namespace)))
 }
 
+/// Where the next message on `topic` came from, if one came.
+fn take(subscription: &Subscription<Empty>, topic: &str) -> Option<String> {
+    match subscription.take() {
+        Ok(Some((_, info))) => Some(format!("ros2 {topic} from {:?}", info.publisher_gid())),
+        Ok(None) => None,
+        Err(e) => {
+            tracing::warn!("a malformed message on {topic}: {e:?}");
+            None
+        }
+    }
+}
+
 /// The bridge's ROS 2 node.
 pub(crate) struct Ros {
     wrench: Publisher<WrenchStamped>,
@@ -81,6 +95,8 @@ pub(crate) struct Ros {
     joints: Publisher<JointState>,
     stop: Subscription<Empty>,
     stop_topic: String,
+    /// Only where the robot file allows a start from ROS 2.
+    start: Option<(Subscription<Empty>, String)>,
     published: u64,
     failed: u64,
     // Declared last: the endpoints above go before their node.
@@ -90,7 +106,13 @@ pub(crate) struct Ros {
 impl Ros {
     /// Join DDS domain `domain` (on the interface with address `interface` only, if given)
     /// as the node `<namespace>/pushstack_bridge`.
-    pub(crate) fn open(namespace: &str, domain: u16, interface: Option<IpAddr>) -> Result<Self> {
+    /// Listen for starts only if `accept_start`.
+    pub(crate) fn open(
+        namespace: &str,
+        domain: u16,
+        interface: Option<IpAddr>,
+        accept_start: bool,
+    ) -> Result<Self> {
         let context = match interface {
             Some(address) => {
                 let participant = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain)
@@ -111,6 +133,15 @@ impl Ros {
         let stop = node
             .create_subscription(&stop_topic, None)
             .context("cannot subscribe to the stop topic")?;
+        let start = if accept_start {
+            let topic = topic_of(&mut node, namespace, RosTopic::Start)?;
+            let subscription = node
+                .create_subscription(&topic, None)
+                .context("cannot subscribe to the start topic")?;
+            Some((subscription, RosTopic::Start.name(namespace)))
+        } else {
+            None
+        };
         Ok(Self {
             wrench: publisher(&mut node, namespace, RosTopic::Wrench)?,
             tcp_pose: publisher(&mut node, namespace, RosTopic::TcpPose)?,
@@ -124,6 +155,7 @@ impl Ros {
             joints: publisher(&mut node, namespace, RosTopic::JointStates)?,
             stop,
             stop_topic: RosTopic::Stop.name(namespace),
+            start,
             published: 0,
             failed: 0,
             _node: node,
@@ -157,20 +189,13 @@ impl Ros {
         }
     }
 
-    /// Where the next stop request came from, if one came.
-    pub(crate) fn next_stop(&mut self) -> Option<String> {
-        match self.stop.take() {
-            Ok(Some((_, info))) => Some(format!(
-                "ros2 {} from {:?}",
-                self.stop_topic,
-                info.publisher_gid()
-            )),
-            Ok(None) => None,
-            Err(e) => {
-                tracing::warn!("a malformed message on {}: {e:?}", self.stop_topic);
-                None
-            }
+    /// The next request heard and where it came from, stops first.
+    pub(crate) fn next_request(&mut self) -> Option<(RequestKind, String)> {
+        if let Some(source) = take(&self.stop, &self.stop_topic) {
+            return Some((RequestKind::Hold, source));
         }
+        let (subscription, topic) = self.start.as_ref()?;
+        take(subscription, topic).map(|source| (RequestKind::Start, source))
     }
 
     /// Messages sent.

@@ -104,11 +104,13 @@ pub enum RosTopic {
     JointStates,
     /// Hold the robot and end the task: `std_msgs/msg/Empty`.
     Stop,
+    /// Start the waiting task, where the robot file allows it: `std_msgs/msg/Empty`.
+    Start,
 }
 
 impl RosTopic {
     /// Every topic, in the README's order.
-    pub const ALL: [RosTopic; 11] = [
+    pub const ALL: [RosTopic; 12] = [
         RosTopic::Wrench,
         RosTopic::TcpPose,
         RosTopic::TwistCommand,
@@ -120,6 +122,7 @@ impl RosTopic {
         RosTopic::LinkDiagnostics,
         RosTopic::JointStates,
         RosTopic::Stop,
+        RosTopic::Start,
     ];
 
     /// The name within the stack's namespace, or the absolute name (`/tf`).
@@ -136,6 +139,7 @@ impl RosTopic {
             RosTopic::LinkDiagnostics => "link_diagnostics",
             RosTopic::JointStates => "joint_states",
             RosTopic::Stop => "stop",
+            RosTopic::Start => "start",
         }
     }
 
@@ -162,7 +166,7 @@ impl RosTopic {
             RosTopic::ActionStatus => own::type_name(ActionStatus::RECORD),
             RosTopic::LinkDiagnostics => own::type_name(LinkDiagnostics::RECORD),
             RosTopic::JointStates => JointState::TYPE.into(),
-            RosTopic::Stop => Empty::type_name(),
+            RosTopic::Stop | RosTopic::Start => Empty::type_name(),
         }
     }
 
@@ -171,7 +175,7 @@ impl RosTopic {
         match self {
             RosTopic::Tf => Qos::Tf,
             RosTopic::ActionCommand | RosTopic::ActionStatus => Qos::Events,
-            RosTopic::Stop => Qos::Request,
+            RosTopic::Stop | RosTopic::Start => Qos::Request,
             _ => Qos::Stream,
         }
     }
@@ -180,7 +184,7 @@ impl RosTopic {
     pub fn rate(self) -> Rate {
         match self {
             RosTopic::ActionCommand | RosTopic::ActionStatus => Rate::EveryMessage,
-            RosTopic::Stop => Rate::OnRequest,
+            RosTopic::Stop | RosTopic::Start => Rate::OnRequest,
             _ => Rate::Decimated,
         }
     }
@@ -188,7 +192,7 @@ impl RosTopic {
     /// Which way.
     pub fn direction(self) -> Direction {
         match self {
-            RosTopic::Stop => Direction::In,
+            RosTopic::Stop | RosTopic::Start => Direction::In,
             _ => Direction::Out,
         }
     }
@@ -211,6 +215,9 @@ impl RosTopic {
                 "measured joint positions (rad) and torques (N·m), `a1`..`a7` (FRI plant only)"
             }
             RosTopic::Stop => "any message holds the robot and ends the task",
+            RosTopic::Start => {
+                "starts the waiting task, only with `ros2.start_from_ros2` (else not heard)"
+            }
         }
     }
 }
