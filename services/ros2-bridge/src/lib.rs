@@ -12,7 +12,7 @@
 //! [`OperatorRequest`] to hold, which the supervisor carries out through the controller and
 //! the plant's command gate like every other command.
 
-pub mod relay;
+pub use ros2_msgs::relay;
 mod ros;
 
 use std::net::IpAddr;

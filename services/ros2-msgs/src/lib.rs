@@ -1,13 +1,15 @@
 //! The stack's messages in ROS 2's forms, derived from their one description: the standard
 //! types they map onto ([`standard`], [`convert`]), the stack's own `pushstack_msgs` types
 //! ([`own`]), their definitions and schemas ([`schema`]), the topic table ([`topics`]) and
-//! the CDR encoding every ROS 2 middleware speaks ([`encode`]).
+//! the CDR encoding every ROS 2 middleware speaks ([`encode`]), and what goes out to ROS 2
+//! for each message of the stack ([`relay`]).
 //!
 //! Nothing here talks to a network: the ROS 2 bridge publishes these over DDS, the rosbag2
 //! export writes them to a file.
 
 pub mod convert;
 pub mod own;
+pub mod relay;
 pub mod schema;
 pub mod standard;
 pub mod topics;

@@ -1,13 +1,14 @@
-//! What the bridge publishes for each message of the stack: the conversions of
-//! [`ros2_msgs::convert`], stamped on one clock and decimated to the configured rate. Pure:
-//! the DDS side only sends what comes out.
+//! What goes out to ROS 2 for each message of the stack: the conversions of [`convert`],
+//! stamped on one clock and decimated to the configured rate. Pure: the bridge sends what
+//! comes out over DDS; the rosbag2 export writes it, at rate 0 (every cycle), to a bag.
 
 use std::collections::VecDeque;
 
-use ros2_msgs::standard::{
+use crate::standard::{
     Header, JointState as Joints, PoseStamped, TfMessage, Time, TwistStamped, WrenchStamped,
 };
-use ros2_msgs::{convert, Frames, StampClock, Stamped};
+use crate::topics::RosTopic;
+use crate::{convert, encode, CdrError, Frames, StampClock, Stamped};
 use shared_types::{
     ActionCommand, ActionStatus, JointState, LinkDiagnostics, ObjectPoses, RobotState, TwistCommand,
 };
@@ -35,6 +36,78 @@ pub enum Outgoing {
     Link(Stamped<LinkDiagnostics>),
     /// `…/joint_states`.
     Joints(Joints),
+}
+
+impl Outgoing {
+    /// The topic it goes out on.
+    pub fn topic(&self) -> RosTopic {
+        match self {
+            Outgoing::Wrench(_) => RosTopic::Wrench,
+            Outgoing::TcpPose(_) => RosTopic::TcpPose,
+            Outgoing::Tf(_) => RosTopic::Tf,
+            Outgoing::State(_) => RosTopic::RobotState,
+            Outgoing::Twist(_) => RosTopic::TwistCommand,
+            Outgoing::Command(_) => RosTopic::TwistCommandFull,
+            Outgoing::Action(_) => RosTopic::ActionCommand,
+            Outgoing::Status(_) => RosTopic::ActionStatus,
+            Outgoing::Link(_) => RosTopic::LinkDiagnostics,
+            Outgoing::Joints(_) => RosTopic::JointStates,
+        }
+    }
+
+    /// Its stamp (that of its header; a tf message's first transform's, which all share).
+    pub fn stamp(&self) -> Time {
+        match self {
+            Outgoing::Wrench(m) => m.header.stamp,
+            Outgoing::TcpPose(m) => m.header.stamp,
+            Outgoing::Tf(m) => m
+                .transforms
+                .first()
+                .map_or_else(Time::default, |t| t.header.stamp),
+            Outgoing::State(m) => m.header.stamp,
+            Outgoing::Twist(m) => m.header.stamp,
+            Outgoing::Command(m) => m.header.stamp,
+            Outgoing::Action(m) => m.header.stamp,
+            Outgoing::Status(m) => m.header.stamp,
+            Outgoing::Link(m) => m.header.stamp,
+            Outgoing::Joints(m) => m.header.stamp,
+        }
+    }
+
+    /// As ROS 2 serialises it (CDR with its encapsulation header).
+    pub fn encode(&self) -> Result<Vec<u8>, CdrError> {
+        match self {
+            Outgoing::Wrench(m) => encode(m),
+            Outgoing::TcpPose(m) => encode(m),
+            Outgoing::Tf(m) => encode(m),
+            Outgoing::State(m) => encode(m),
+            Outgoing::Twist(m) => encode(m),
+            Outgoing::Command(m) => encode(m),
+            Outgoing::Action(m) => encode(m),
+            Outgoing::Status(m) => encode(m),
+            Outgoing::Link(m) => encode(m),
+            Outgoing::Joints(m) => encode(m),
+        }
+    }
+}
+
+/// One message of the stack, as a recording holds it.
+#[derive(Debug, Clone, Copy)]
+pub enum Incoming<'a> {
+    /// A robot state, logged at wall-clock ns `wall_ns`.
+    State(&'a RobotState, u64),
+    /// A twist command.
+    Command(&'a TwistCommand),
+    /// An action sent.
+    Action(&'a ActionCommand),
+    /// An action report.
+    Status(&'a ActionStatus),
+    /// The objects' ground truth.
+    Objects(&'a ObjectPoses),
+    /// The robot link's health.
+    Link(&'a LinkDiagnostics),
+    /// The arm's joints.
+    Joints(&'a JointState),
 }
 
 /// Lets one message through per period of a stream's own time.
@@ -237,11 +310,24 @@ impl Relay {
 }
 
 impl Relay {
+    /// Any message of the stack, through the handler of its kind.
+    pub fn on(&mut self, message: Incoming<'_>, out: &mut Vec<Outgoing>) {
+        match message {
+            Incoming::State(state, wall_ns) => self.on_state(state, wall_ns, out),
+            Incoming::Command(command) => self.on_command(command, out),
+            Incoming::Action(action) => self.on_action(action, out),
+            Incoming::Status(status) => self.on_status(status, out),
+            Incoming::Objects(objects) => self.on_objects(objects),
+            Incoming::Link(link) => self.on_link(link, out),
+            Incoming::Joints(joints) => self.on_joints(joints, out),
+        }
+    }
+
     /// The arm's joints, decimated like the states.
     pub fn on_joints(&mut self, joints: &JointState, out: &mut Vec<Outgoing>) {
         let plant_ns = self.plant_ns_of(joints.seq);
         if self.joints.due(plant_ns) {
-            out.push(Outgoing::Joints(ros2_msgs::convert::joint_state(
+            out.push(Outgoing::Joints(convert::joint_state(
                 joints,
                 self.stamp(plant_ns),
             )));
