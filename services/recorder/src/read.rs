@@ -33,6 +33,9 @@ pub struct Run {
     pub link_diagnostics: Vec<LinkDiagnostics>,
     /// The arm's joints, when a hardware driver ran.
     pub joint_states: Vec<JointState>,
+    /// Every message above in the order recorded: its channel and its wall-clock log time,
+    /// ns. The n-th entry of a channel is the n-th message of that channel's list.
+    pub log: Vec<(Channel, u64)>,
 }
 
 impl Run {
@@ -65,6 +68,9 @@ pub fn read_run(path: impl AsRef<Path>) -> Result<Run> {
 }
 
 fn parse_run(bytes: &[u8]) -> Result<Run> {
+    if !bytes.starts_with(mcap::MAGIC) {
+        bail!("not an MCAP file (it does not start with MCAP's magic bytes)");
+    }
     let mut run = Run::default();
     let stream = mcap::MessageStream::new(bytes).context("not an MCAP file")?;
     for message in stream {
@@ -102,6 +108,7 @@ fn parse_run(bytes: &[u8]) -> Result<Run> {
                 kind.schema_name()
             )
         })?;
+        run.log.push((kind, message.log_time));
     }
     run.instance = instance_of(bytes);
     run.task = task_of(bytes)?;
@@ -160,6 +167,7 @@ mod tests {
         std::fs::write(&path, b"this is not an mcap file").unwrap();
         let err = read_run(&path).unwrap_err();
         assert!(format!("{err:#}").contains("garbage.mcap"), "{err:#}");
+        assert!(format!("{err:#}").contains("not an MCAP file"), "{err:#}");
         let missing = read_run(dir.join("missing.mcap")).unwrap_err();
         assert!(format!("{missing:#}").contains("missing.mcap"));
         std::fs::remove_dir_all(&dir).unwrap();
