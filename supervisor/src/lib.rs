@@ -165,6 +165,25 @@ pub enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Export a recorded run in another tool's format: `--ros2` writes a rosbag2 bag (a
+    /// directory: `metadata.yaml` and `<OUT>_0.mcap`, CDR messages, every cycle) that
+    /// `ros2 bag play` replays and Foxglove opens.
+    #[command(group(clap::ArgGroup::new("format").required(true).args(["ros2"])))]
+    Export {
+        /// As a rosbag2 bag, the ROS 2 bridge's topics and messages.
+        #[arg(long)]
+        ros2: bool,
+        /// The MCAP recording.
+        run: PathBuf,
+        /// The bag directory to write (it must not exist, unless `--force`).
+        out: PathBuf,
+        /// The ROS 2 namespace of the topics and the prefix of the tf frames.
+        #[arg(long, default_value = "/pushstack")]
+        namespace: String,
+        /// Replace the bag's files in an existing OUT.
+        #[arg(long)]
+        force: bool,
+    },
     /// Run every experiment scenario of the paper (lockstep, in parallel) and write the table
     /// of the paper's outcomes next to ours, as Markdown and JSON.
     Reproduce {
@@ -303,6 +322,20 @@ fn csv(run: &std::path::Path, out: Option<PathBuf>, force: bool) -> anyhow::Resu
     recorder::export_csv(&recorder::read_run(run)?, &out, &stem)
 }
 
+fn export_ros2(
+    run: &std::path::Path,
+    out: &std::path::Path,
+    namespace: String,
+    force: bool,
+) -> anyhow::Result<Vec<PathBuf>> {
+    // Refuse before reading a long recording.
+    rosbag::check_out(out, force)?;
+    let recording = recorder::read_run(run)?;
+    let options = rosbag::Options { namespace, force };
+    let bag = rosbag::export(&recording, run, out, &options)?;
+    Ok(vec![bag.metadata_path, bag.storage_path])
+}
+
 /// Print a run's outcome (as text, or as one line of JSON), write it as JSON to `summary` if
 /// asked, and give the exit code of its success.
 fn print_outcome<R: serde::Serialize + std::fmt::Display>(
@@ -404,6 +437,13 @@ pub fn main_with(cli: Cli) -> ExitCode {
             force,
         } => list_files(plot(&run, out, task, force)),
         Command::Csv { run, out, force } => list_files(csv(&run, out, force)),
+        Command::Export {
+            ros2: _,
+            run,
+            out,
+            namespace,
+            force,
+        } => list_files(export_ros2(&run, &out, namespace, force)),
         Command::Bench(args) => bench::main_with(args),
         Command::KrcCheck(args) => krc_check::main_with(args),
         Command::Soak(args) => soak::main_with(args),
