@@ -138,18 +138,24 @@ fn a_recorded_run_exports_as_a_bag_that_rosbags_decodes_message_by_message() {
     // rosbags counts the last nanosecond in.
     assert_eq!(metadata["duration"], span + 1);
 
-    // Every state once, in order, no gap; only the plant's last state repeats its cycle.
+    // Every recorded state once, in order (the checker holds them pair by pair): 0..N-1 with
+    // no gap; only the plant's last state repeats its cycle. Should the recorder itself have
+    // lost states (it never holds the loop back), the bag has the recording's gap, no other.
     let seqs = &found["robot_state_seqs"];
     assert_eq!(seqs["first"], 0);
-    assert_eq!(seqs["distinct_are_0_to_last"], true, "{seqs}");
-    assert!(
-        seqs["steps"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .all(|s| s == 0 || s == 1),
-        "{seqs}"
-    );
+    let mut steps: Vec<u64> = recorded
+        .states
+        .windows(2)
+        .map(|w| w[1].seq - w[0].seq)
+        .collect();
+    steps.sort();
+    steps.dedup();
+    assert_eq!(seqs["steps"], serde_json::json!(steps), "{seqs}");
+    let gapless = steps.iter().all(|step| *step <= 1);
+    if !gapless {
+        eprintln!("note: the recording lacks states (steps {steps:?}); the bag has the same gap");
+    }
+    assert_eq!(seqs["distinct_are_0_to_last"], gapless, "{seqs}");
     for repeat in seqs["repeats"].as_array().unwrap() {
         assert_eq!(repeat["last"], true, "{seqs}");
         let status = repeat["status"].as_u64().unwrap() as u32;
