@@ -87,7 +87,22 @@ fn python_reads_live_states_and_loads_the_recording_as_the_stack_wrote_them() {
             state["tcp_pose.position.z"].as_f64().unwrap(),
         ];
         assert_eq!(position, row.tcp[..3], "cycle {seq}");
-        assert_eq!(state["status"].as_u64().unwrap() as u32 & 1, row.status & 1);
+        // A state carries the decision of the cycle before it (the trace row records the
+        // decision of its own cycle); before the first cycle the plant holds.
+        let held_before = match seq {
+            0 => shared_types::status::HOLDING,
+            _ => {
+                rows.iter()
+                    .find(|r| r.cycle == seq - 1)
+                    .unwrap_or_else(|| panic!("no trace row for cycle {}", seq - 1))
+                    .status
+            }
+        };
+        assert_eq!(
+            state["status"].as_u64().unwrap() as u32 & shared_types::status::HOLDING,
+            held_before & shared_types::status::HOLDING,
+            "the hold bit of state {seq}"
+        );
         assert!(!state.as_object().unwrap().contains_key("sent_ns"));
     }
     let seqs: Vec<u64> = states.iter().map(|s| s["seq"].as_u64().unwrap()).collect();
