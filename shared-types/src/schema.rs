@@ -158,6 +158,13 @@ pub struct Scene {
     pub objects: Vec<Object>,
 }
 
+impl Scene {
+    /// The objects' names, in scene order.
+    pub fn object_names(&self) -> Vec<String> {
+        self.objects.iter().map(|o| o.name.clone()).collect()
+    }
+}
+
 /// Physics and cycle settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -65,12 +65,7 @@ impl PlotOptions {
                 position: goal.position,
                 tolerance: goal.position_tolerance,
             }),
-            object_names: task
-                .scene()
-                .objects
-                .iter()
-                .map(|o| o.name.clone())
-                .collect(),
+            object_names: task.scene().object_names(),
         }
     }
 }

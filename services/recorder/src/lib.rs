@@ -88,22 +88,7 @@ impl RecorderArgs {
 
 /// The recorder process: record until SIGINT/SIGTERM or the plant's last state.
 pub fn main_with(args: RecorderArgs) -> Result<()> {
-    runtime::logging::init(ROLE);
-    runtime::signals::install();
-    if let Some(parent) = args.parent_pid {
-        if !runtime::signals::die_with_parent(parent) {
-            bail!("recorder: the launching process {parent} is already gone");
-        }
-    }
-    if args.cpu.is_some() {
-        let request = runtime::rt::RtRequest {
-            fifo_priority: None,
-            cpu: args.cpu,
-            lock_memory: false,
-            hold_dma_latency: false,
-        };
-        runtime::rt::apply(ROLE, &request);
-    }
+    runtime::service::start_off_path(ROLE, args.parent_pid, args.cpu)?;
     if let Some(delay) = injected_start_delay()? {
         tracing::warn!("delaying the start by {delay:?} ({START_DELAY_VAR} is set)");
         std::thread::sleep(delay);

@@ -162,12 +162,7 @@ fn object_names(task: Option<&PathBuf>) -> Result<Vec<String>> {
     };
     let task = shared_types::schema::load_task_file(path)
         .with_context(|| format!("cannot read the task {}", path.display()))?;
-    Ok(task
-        .scene()
-        .objects
-        .iter()
-        .map(|o| o.name.clone())
-        .collect())
+    Ok(task.scene().object_names())
 }
 
 /// Lower the whole process (RustDDS's threads too) below the stack's ordinary processes.
@@ -192,13 +187,7 @@ fn cpu_seconds() -> f64 {
 
 /// The bridge process: bridge until SIGINT/SIGTERM or the supervisor's end.
 pub fn main_with(args: BridgeArgs) -> Result<()> {
-    runtime::logging::init(ROLE);
-    runtime::signals::install();
-    if let Some(parent) = args.parent_pid {
-        if !runtime::signals::die_with_parent(parent) {
-            bail!("ros2-bridge: the launching process {parent} is already gone");
-        }
-    }
+    runtime::service::start_off_path(ROLE, args.parent_pid, args.cpu)?;
     if let Some(issue) = shared_types::robot::ros2_namespace_issue(&args.namespace) {
         bail!("--namespace {issue}");
     }
@@ -206,15 +195,6 @@ pub fn main_with(args: BridgeArgs) -> Result<()> {
         bail!("--rate-hz {} is not a rate (0 or more Hz)", args.rate_hz);
     }
     lower_priority();
-    if args.cpu.is_some() {
-        let request = runtime::rt::RtRequest {
-            fifo_priority: None,
-            cpu: args.cpu,
-            lock_memory: false,
-            hold_dma_latency: false,
-        };
-        runtime::rt::apply(ROLE, &request);
-    }
     let frames = ros2_msgs::Frames::new(&args.namespace, &object_names(args.task.as_ref())?);
     let node = runtime::ipc::node(ROLE, &args.instance)?;
     let mut ports = Ports::open(&node, &Topics::new(&args.instance))?;

@@ -80,12 +80,7 @@ pub fn object_names(run: &Run, source: &Path) -> Result<Vec<String>> {
     ));
     let task = shared_types::schema::parse_task(text, &source, None)
         .map_err(|e| anyhow::anyhow!("the task attached to the recording: {e}"))?;
-    Ok(task
-        .scene()
-        .objects
-        .iter()
-        .map(|o| o.name.clone())
-        .collect())
+    Ok(task.scene().object_names())
 }
 
 /// The run's messages in the order the bridge would have seen them live, cycle by cycle:

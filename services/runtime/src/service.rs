@@ -211,15 +211,38 @@ pub struct Started {
     pub rt: RtReport,
 }
 
-/// Common start-up: logging, signals, parent watch, real-time setup, task loading.
-pub fn start(role: &str, args: &ServiceArgs) -> Result<Started> {
+/// What every process of a stack does first: logging, signals, and the watch on the process
+/// that launched it (it ends with its parent).
+fn init(role: &str, parent_pid: Option<i32>) -> Result<()> {
     crate::logging::init(role);
     crate::signals::install();
-    if let Some(parent) = args.parent_pid {
+    if let Some(parent) = parent_pid {
         if !crate::signals::die_with_parent(parent) {
             bail!("{role}: the launching process {parent} is already gone");
         }
     }
+    Ok(())
+}
+
+/// Start-up of a process off the real-time path (the recorder, the ROS 2 bridge): the common
+/// part, then pinned to `cpu` if given, at no real-time priority.
+pub fn start_off_path(role: &str, parent_pid: Option<i32>, cpu: Option<usize>) -> Result<()> {
+    init(role, parent_pid)?;
+    if cpu.is_some() {
+        let request = RtRequest {
+            fifo_priority: None,
+            cpu,
+            lock_memory: false,
+            hold_dma_latency: false,
+        };
+        crate::rt::apply(role, &request);
+    }
+    Ok(())
+}
+
+/// Common start-up: logging, signals, parent watch, real-time setup, task loading.
+pub fn start(role: &str, args: &ServiceArgs) -> Result<Started> {
+    init(role, args.parent_pid)?;
     let task = load_task_file(&args.task)?;
     let realtime = args.clock == ClockMode::Realtime;
     let rt = crate::rt::apply(
