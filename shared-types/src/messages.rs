@@ -160,6 +160,11 @@ pub mod status {
     /// The command would have carried the TCP out of the protective workspace box and was
     /// clamped to its boundary.
     pub const WORKSPACE_CLAMPED: u32 = 1 << 7;
+    /// The robot controller did not get the previous cycle's command in time (FRI: its
+    /// missed-answer counter rose), so the robot kept its last commanded position for a cycle
+    /// and this measurement carries the jolt of stopping and catching up. The simulated plant
+    /// never sets it: its own holds are [`HOLDING`].
+    pub const ANSWER_MISSED: u32 = 1 << 8;
 
     /// Every bit by name, for the forms of a message.
     pub const FLAGS: Flags = Flags {
@@ -208,6 +213,11 @@ pub mod status {
                 name: "workspace_clamped",
                 bit: WORKSPACE_CLAMPED,
                 about: "Command clamped to the workspace box",
+            },
+            Flag {
+                name: "answer_missed",
+                bit: ANSWER_MISSED,
+                about: "The robot missed the last command and kept its position for a cycle",
             },
         ],
     };
@@ -1255,7 +1265,7 @@ mod tests {
         assert_eq!(EndReason::CODE.known().count(), 10);
         assert_eq!(ActionOutcome::CODE.name_of(2), "failed");
         let bits: u32 = status::FLAGS.bits.iter().map(|f| f.bit).sum();
-        assert_eq!(bits, (status::WORKSPACE_CLAMPED << 1) - 1);
+        assert_eq!(bits, (status::ANSWER_MISSED << 1) - 1);
     }
 
     #[test]

@@ -208,6 +208,36 @@ fn killing_the_fri_driver_mid_push_is_named_and_leaves_nothing_running() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// Every state the KRC measured after missing an answer (its missed-answer counter in the
+/// link diagnostics of the same cycle rose) is flagged `answer_missed`, and no other is; the
+/// burst made some.
+fn assert_missed_answers_flagged(mcap: &Path) {
+    let recorded = recorder::read_run(mcap).unwrap_or_else(|e| panic!("{e:#}"));
+    let misses: std::collections::HashMap<u64, u64> = recorded
+        .link_diagnostics
+        .iter()
+        .map(|d| (d.seq, d.misses))
+        .collect();
+    let mut flagged = 0;
+    for state in &recorded.states {
+        let (Some(now), Some(before)) = (
+            misses.get(&state.seq),
+            state.seq.checked_sub(1).and_then(|seq| misses.get(&seq)),
+        ) else {
+            continue;
+        };
+        let missed = state.status & status::ANSWER_MISSED != 0;
+        assert_eq!(
+            missed,
+            now > before,
+            "state {}: misses {before} -> {now}",
+            state.seq
+        );
+        flagged += usize::from(missed);
+    }
+    assert!(flagged >= 40, "{flagged} states flagged answer_missed");
+}
+
 /// Whether some socket on this machine is bound to UDP `port`.
 fn udp_port_bound(port: u16) -> bool {
     let wanted = format!(":{port:04X}");
@@ -249,7 +279,18 @@ fn a_drop_burst_on_the_fri_link_is_named_and_leaves_nothing_running() {
     let dir = scratch("fri-drop-burst");
     let port = free_udp_port();
     let krc = format!("127.0.0.1:{port}");
-    let mut run = LiveRun::start("fri-burst", &["--plant", "fri", "--krc", &krc]);
+    let mcap = dir.join("burst.mcap");
+    let mut run = LiveRun::start(
+        "fri-burst",
+        &[
+            "--plant",
+            "fri",
+            "--krc",
+            &krc,
+            "--record",
+            mcap.to_str().unwrap(),
+        ],
+    );
     // The driver binds its port first, as with a real KRC that sends to it.
     let deadline = Instant::now() + STARTUP;
     while !udp_port_bound(port) {
@@ -287,6 +328,7 @@ fn a_drop_burst_on_the_fri_link_is_named_and_leaves_nothing_running() {
         emulator_log.contains("fallback at") && emulator_log.matches("fallback at").count() == 1,
         "{emulator_log}"
     );
+    assert_missed_answers_flagged(&mcap);
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -33,7 +33,9 @@ use runtime::gate::{Admitted, CommandGate};
 use runtime::ipc::{Inbox, Outbox, Service, TopicKind};
 use runtime::plant::{idle, last_held, robot_state, PlantLoop};
 use runtime::{signals, ClockMode};
-use shared_types::{JointState, LinkDiagnostics, RobotState, Topics, Twist, TwistCommand, Wrench};
+use shared_types::{
+    status, JointState, LinkDiagnostics, RobotState, Topics, Twist, TwistCommand, Wrench,
+};
 
 use crate::protocol::{describe_fault_code, quality_name};
 
@@ -46,7 +48,7 @@ pub use handshake::{LinkFault, Phase};
 use commander::Commander;
 use handshake::{Event, Handshake, HandshakeTimeouts};
 use link::{Link, Received};
-use report::{joint_state, link_diagnostics, measure, LinkCounts, WrenchReading};
+use report::{answer_missed, joint_state, link_diagnostics, measure, LinkCounts, WrenchReading};
 
 /// After a failure, how long the driver keeps answering (start request lowered, setpoint
 /// mirrored) before it exits: long enough for the KRL program to see the acknowledgement and
@@ -129,6 +131,8 @@ struct Loop<'a> {
     last: Admitted,
     last_state: Option<RobotState>,
     last_fallback: u32,
+    /// The KRC's missed-answer counter in the last measurement.
+    last_miss_counter: Option<u32>,
     failed_at: Option<Instant>,
     /// The KRC's cycle, as the last measurement announced it, s.
     cycle_s: Option<f64>,
@@ -195,6 +199,7 @@ impl<'a> Loop<'a> {
             last: idle(),
             last_state: None,
             last_fallback: 0,
+            last_miss_counter: None,
             failed_at: None,
             cycle_s: None,
             first_msr_at: None,
@@ -299,6 +304,10 @@ impl<'a> Loop<'a> {
             self.commander.protection(),
             0,
         );
+        if answer_missed(self.last_miss_counter, msr) {
+            state.status |= status::ANSWER_MISSED;
+        }
+        self.last_miss_counter = Some(msr.intf.stat.miss_counter);
         let (cmd, admitted) = self.commander.next(
             msr,
             &measured,

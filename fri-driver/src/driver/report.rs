@@ -120,6 +120,13 @@ pub fn link_diagnostics(
     }
 }
 
+/// Whether the KRC missed the previous answer: its absolute missed-answer counter rose since
+/// the last measurement (`previous`, None for the first). The robot then kept its last
+/// commanded position for a cycle, and the wrench it measures carries the jolt.
+pub fn answer_missed(previous: Option<u32>, msr: &Msr) -> bool {
+    previous.is_some_and(|count| msr.intf.stat.miss_counter > count)
+}
+
 /// The joints of one cycle's measurement, as the KRC reports them (f32 on the wire, widened
 /// exactly): measured positions, the setpoint it applies (what the driver mirrors while not
 /// commanding), measured and estimated external torques.
@@ -138,6 +145,20 @@ pub fn joint_state(seq: u64, stamp_ns: u64, msr: &Msr) -> JointState {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rise_of_the_miss_counter_is_a_missed_answer() {
+        let mut msr = Msr::default();
+        msr.intf.stat.miss_counter = 7;
+        assert!(
+            !answer_missed(None, &msr),
+            "the first measurement has nothing to compare"
+        );
+        assert!(!answer_missed(Some(7), &msr));
+        assert!(answer_missed(Some(6), &msr));
+        // A counter that starts again (a new interface session) is no miss.
+        assert!(!answer_missed(Some(9), &msr));
+    }
     use nalgebra::{Translation3, UnitQuaternion};
 
     /// The flange that puts the TCP at `(x, y, z)` in the world, tool yaw 0.

@@ -21,6 +21,7 @@ uint32 STATUS_SIMULATED=16  # The plant is a simulation
 uint32 STATUS_SHUTTING_DOWN=32  # The plant's last state
 uint32 STATUS_PROTECTIVE_STOP=64  # A protective wrench limit was exceeded; holding still
 uint32 STATUS_WORKSPACE_CLAMPED=128  # Command clamped to the workspace box
+uint32 STATUS_ANSWER_MISSED=256  # The robot missed the last command and kept its position for a cycle
 uint32 status  # Status bits
 
 uint64 APPLIED_COMMAND_SEQ_NONE=18446744073709551615  # none

@@ -5,8 +5,8 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use shared_types::{
-    ActionKind, ActionOrder, ActionOutcome, ActionSpec, ActionStatus, EndReason, Frame, PushMode,
-    PushParams, RobotState, Twist, YawMode,
+    status, ActionKind, ActionOrder, ActionOutcome, ActionSpec, ActionStatus, EndReason, Frame,
+    PushMode, PushParams, RobotState, Twist, YawMode,
 };
 
 use crate::filter::WrenchFilter;
@@ -52,6 +52,14 @@ fn wrap_angle(angle: f64) -> f64 {
 /// Consecutive states a contact condition must hold before it ends an action: one noisy
 /// sample must not end a reach.
 pub const CONTACT_CONFIRM: u32 = 3;
+
+/// How long after a cycle in which the robot held still instead of following the command (a
+/// missed command: [`status::HOLDING`], [`status::ANSWER_MISSED`]) the push-axis force is not
+/// taken as evidence of contact, s. The tool stops for that cycle and catches up in the next,
+/// and the sensor feels the jolt: in the emulated KRC, at 3 cm/s, about +2.4 N then -4 N, with
+/// a ring of near 1 N for up to 17 ms, more than the free-motion rise (0.1 N and up) that
+/// tells a light object. The absolute `contact_force` still ends a translate meanwhile.
+pub const JOLT_SETTLE_S: f64 = 0.02;
 
 /// Time over which a translate ramps up to its speed, s. The sensor also feels the tool's own
 /// inertia: a step to 3 cm/s reads as a 2.5 N push back, which would end a translate that looks
@@ -119,6 +127,8 @@ pub struct ActionRunner {
     /// Since when (stamp, advance along the push) the push has felt less than the loss
     /// threshold.
     low_since: Option<(u64, f64)>,
+    /// The stamp of the last state the robot came to after holding still for a cycle.
+    jolted_at_ns: Option<u64>,
     max_force: f64,
     max_torque_z: f64,
     travelled: f64,
@@ -177,6 +187,7 @@ impl ActionRunner {
             aligning: false,
             align_switches: 0,
             low_since: None,
+            jolted_at_ns: None,
             max_force: 0.0,
             max_torque_z: 0.0,
             travelled: 0.0,
@@ -297,6 +308,7 @@ impl ActionRunner {
         let moved = position - start.position;
         self.travelled = (moved.x * moved.x + moved.y * moved.y).sqrt();
         let elapsed = state.stamp_ns.saturating_sub(start.stamp_ns) as f64 * 1e-9;
+        let settling = self.settling(state);
         if self
             .order
             .action
@@ -320,7 +332,7 @@ impl ActionRunner {
             ActionSpec::Translate(t) => {
                 let moving_for = elapsed - t.calibrate.max(0.0);
                 let resisting = -force.y;
-                let felt = self.free_motion_shows_contact(resisting, moving_for);
+                let felt = self.free_motion_shows_contact(resisting, moving_for, settling);
                 if self.confirm(resisting >= t.contact_force || felt) {
                     return Step::End(ActionOutcome::Done, EndReason::ObjectContact);
                 }
@@ -388,11 +400,26 @@ impl ActionRunner {
         Step::Move(twist)
     }
 
+    /// Whether `state` comes within [`JOLT_SETTLE_S`] of a cycle the robot held still in.
+    fn settling(&mut self, state: &RobotState) -> bool {
+        if state.status & (status::HOLDING | status::ANSWER_MISSED) != 0 {
+            self.jolted_at_ns = Some(state.stamp_ns);
+        }
+        self.jolted_at_ns
+            .is_some_and(|at| state.stamp_ns.saturating_sub(at) as f64 * 1e-9 < JOLT_SETTLE_S)
+    }
+
     /// A translate at speed: collect the free-motion force for [`FREE_MOTION_WINDOW_S`],
     /// then tell whether `resisting` rises over it by what counts as contact. False while
-    /// ramping up and measuring.
-    fn free_motion_shows_contact(&mut self, resisting: f64, moving_for: f64) -> bool {
-        if moving_for < TRANSLATE_RAMP_S {
+    /// ramping up and measuring, and while `settling` after a held cycle (whose samples
+    /// neither count as free motion nor as contact).
+    fn free_motion_shows_contact(
+        &mut self,
+        resisting: f64,
+        moving_for: f64,
+        settling: bool,
+    ) -> bool {
+        if moving_for < TRANSLATE_RAMP_S || settling {
             return false;
         }
         if moving_for < TRANSLATE_RAMP_S + FREE_MOTION_WINDOW_S {
@@ -691,6 +718,52 @@ mod tests {
             )
         });
         assert_eq!(ended, Some(ms + 2), "three states in a row");
+    }
+
+    #[test]
+    fn the_jolt_of_a_held_cycle_is_no_contact_but_a_lasting_rise_still_is() {
+        // In free motion at speed, a cycle the robot held still in (flagged by the plant)
+        // followed by the ring of stopping and catching up: +2.4 N, -4 N, then ~0.9 N for
+        // 15 ms, each far over the free-motion rise.
+        let jolt = |held: u32| {
+            let mut r = runner(ActionSpec::Translate(translate()));
+            for ms in 0..900 {
+                r.step(&state(ms, [0.0; 3], [0.0, -0.2, 2.0], 0.0));
+            }
+            let mut ring = vec![2.4, -4.0];
+            ring.extend([-0.9; 15]);
+            ring.extend([-0.2; 30]);
+            ring.iter().enumerate().find_map(|(i, fy)| {
+                let mut s = state(900 + i as u64, [0.0; 3], [0.0, *fy, 2.0], 0.0);
+                if i == 0 {
+                    s.status = held;
+                }
+                matches!(r.step(&s), Step::End(..)).then_some(i)
+            })
+        };
+        assert_eq!(jolt(status::ANSWER_MISSED), None, "a missed answer");
+        assert_eq!(jolt(status::HOLDING), None, "the plant's own hold");
+        // Unflagged, the same ring is a touch, and ends the translate: what the flag is for.
+        assert_eq!(jolt(0), Some(3), "the catch-up and two samples of the ring");
+        // Once settled, a rise that lasts is felt again.
+        let mut r = runner(ActionSpec::Translate(translate()));
+        for ms in 0..900 {
+            r.step(&state(ms, [0.0; 3], [0.0, -0.2, 2.0], 0.0));
+        }
+        let mut held = state(900, [0.0; 3], [0.0, -0.2, 2.0], 0.0);
+        held.status = status::ANSWER_MISSED;
+        r.step(&held);
+        let ended = (901..1000).find(|ms| {
+            matches!(
+                r.step(&state(*ms, [0.0; 3], [0.0, -0.7, 2.0], 0.0)),
+                Step::End(ActionOutcome::Done, EndReason::ObjectContact)
+            )
+        });
+        assert_eq!(
+            ended,
+            Some(922),
+            "20 ms of settling, then three states in a row"
+        );
     }
 
     #[test]
