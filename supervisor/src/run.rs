@@ -138,6 +138,20 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
     if !killed.is_empty() {
         tracing::warn!(?killed, "services had to be killed");
     }
+    let recorder_killed = killed.contains(&"recorder");
+    // Counted from the file's own statistics, beside the states the supervisor saw: a
+    // recorder that fell behind is reported, not left to be found in the data.
+    let recorded_states = options
+        .record
+        .as_ref()
+        .filter(|_| !recorder_killed)
+        .and_then(|path| match recorder::recorded_state_count(path) {
+            Ok(count) => Some(count),
+            Err(e) => {
+                tracing::warn!("{e:#}");
+                None
+            }
+        });
     let record = RunRecord {
         instance,
         clock: options.clock,
@@ -149,7 +163,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         judge_goal: !matches!(options.plant, PlantChoice::Fri(Some(_))),
         wall_s: wall_start.elapsed().as_secs_f64(),
         recording: options.record.as_ref().map(|p| {
-            if killed.contains(&"recorder") {
+            if recorder_killed {
                 format!(
                     "{} (incomplete: the recorder had to be killed)",
                     p.display()
@@ -158,6 +172,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
                 p.display().to_string()
             }
         }),
+        recorded_states,
     };
     let summary = judge(task, record);
     // The run directory goes with the claim, after the services have stopped.

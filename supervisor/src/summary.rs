@@ -96,6 +96,13 @@ pub struct Summary {
     pub speed_ratio: f64,
     /// The MCAP recording, if one was made.
     pub recording: Option<String>,
+    /// Robot states in the recording (None: no recording, or none that could be counted).
+    #[serde(default)]
+    pub recorded_states: Option<u64>,
+    /// States the plant published, up to the last one the supervisor saw, that the recording
+    /// misses (the recorder fell behind); 0 for a complete recording.
+    #[serde(default)]
+    pub recording_states_missing: Option<u64>,
     /// Plant cycles.
     pub cycles: u64,
     /// Cycles the plant held for want of a fresh command.
@@ -211,6 +218,8 @@ pub struct RunRecord {
     pub wall_s: f64,
     /// The MCAP recording, if one was made.
     pub recording: Option<String>,
+    /// The robot states it holds, if it was finished and could be counted.
+    pub recorded_states: Option<u64>,
 }
 
 /// Judge a finished run: the goal on the ground truth, the cost over the phases, the plant's
@@ -275,12 +284,23 @@ pub fn judge(task: &ResolvedTask, run: RunRecord) -> Summary {
             0.0
         },
         recording: run.recording,
+        recorded_states: run.recorded_states,
+        recording_states_missing: run
+            .recorded_states
+            .map(|recorded| states_missing(final_state.as_ref(), recorded)),
         cycles: final_state.map_or(0, |s| s.seq),
         missed_commands: final_state.map_or(0, |s| s.commands_missed),
         clamped_commands: final_state.map_or(0, |s| s.commands_clamped),
         rejected_commands: final_state.map_or(0, |s| s.commands_rejected),
         workspace_clamped: final_state.map_or(0, |s| s.workspace_clamped),
     }
+}
+
+/// The states up to `last` (numbered from 0) that a recording of `recorded` states misses. A
+/// recording may hold a few more, from after the last state the supervisor saw; those cannot
+/// stand in for missing ones, so this is a lower bound by at most that tail.
+fn states_missing(last: Option<&RobotState>, recorded: u64) -> u64 {
+    last.map_or(0, |s| s.seq + 1).saturating_sub(recorded)
 }
 
 /// Why the goal was missed, given the judged goal objects.
@@ -387,6 +407,14 @@ impl std::fmt::Display for Summary {
         )?;
         if let Some(path) = &self.recording {
             write!(f, "\n  recording:       {path}")?;
+            match (self.recorded_states, self.recording_states_missing) {
+                (Some(n), Some(0)) => write!(f, " ({n} robot states, none missing)")?,
+                (Some(n), Some(missing)) => write!(
+                    f,
+                    " ({n} robot states; {missing} MISSING: the recorder fell behind)"
+                )?,
+                _ => {}
+            }
         }
         Ok(())
     }
@@ -474,6 +502,7 @@ mod tests {
             judge_goal: true,
             wall_s: 2.0,
             recording: None,
+            recorded_states: None,
         }
     }
 
@@ -529,6 +558,37 @@ mod tests {
         run.judge_goal = false;
         let summary = judge(&task, run);
         assert!(summary.success && !summary.goal_met);
+    }
+
+    #[test]
+    fn a_recording_that_misses_states_says_how_many() {
+        let task = default_task();
+        let mut run = record(Some(truth(0.0, 0.3, 0.0)));
+        run.recording = Some("run.mcap".into());
+        // States 0..=5000 were published; the recording holds 5001 of them, or 4001.
+        run.recorded_states = Some(5001);
+        let complete = judge(&task, run.clone());
+        assert_eq!(complete.recording_states_missing, Some(0));
+        assert!(
+            complete
+                .to_string()
+                .contains("recording:       run.mcap (5001 robot states, none missing)"),
+            "{complete}"
+        );
+        run.recorded_states = Some(4001);
+        let short = judge(&task, run.clone());
+        assert_eq!(short.recording_states_missing, Some(1000));
+        assert!(
+            short
+                .to_string()
+                .contains("(4001 robot states; 1000 MISSING: the recorder fell behind)"),
+            "{short}"
+        );
+        // Uncounted (the file could not be read), nothing is claimed either way.
+        run.recorded_states = None;
+        let uncounted = judge(&task, run);
+        assert_eq!(uncounted.recording_states_missing, None);
+        assert!(uncounted.to_string().ends_with("recording:       run.mcap"));
     }
 
     #[test]

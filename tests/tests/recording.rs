@@ -81,6 +81,17 @@ fn a_recorded_run_has_every_channel_and_one_state_per_cycle() {
     let recorded = recorder::read_run(&mcap_path).unwrap();
     let cycles = run.number("cycles") as u64;
     let states = &recorded.states;
+    // The summary counts the recorded states from the file's statistics, and finds none
+    // missing (every state is checked below).
+    let summary = run.summary.as_ref().expect("summary");
+    assert_eq!(summary["recorded_states"], states.len() as u64, "{summary}");
+    assert_eq!(summary["recording_states_missing"], 0, "{summary}");
+    assert!(
+        run.stdout()
+            .contains(&format!("({} robot states, none missing)", states.len())),
+        "{}",
+        run.stdout()
+    );
     let (last, cyclic) = states.split_last().expect("states recorded");
     assert_eq!(cyclic.first().map(|s| s.seq), Some(0));
     // One state per cycle, in order, none repeated...

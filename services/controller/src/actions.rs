@@ -129,6 +129,8 @@ pub struct ActionRunner {
     low_since: Option<(u64, f64)>,
     /// The stamp of the last state the robot came to after holding still for a cycle.
     jolted_at_ns: Option<u64>,
+    /// The `seq` and `commands_missed` of the state before.
+    previous: Option<(u64, u64)>,
     max_force: f64,
     max_torque_z: f64,
     travelled: f64,
@@ -188,6 +190,7 @@ impl ActionRunner {
             align_switches: 0,
             low_since: None,
             jolted_at_ns: None,
+            previous: None,
             max_force: 0.0,
             max_torque_z: 0.0,
             travelled: 0.0,
@@ -400,9 +403,17 @@ impl ActionRunner {
         Step::Move(twist)
     }
 
-    /// Whether `state` comes within [`JOLT_SETTLE_S`] of a cycle the robot held still in.
+    /// Whether `state` comes within [`JOLT_SETTLE_S`] of a cycle the robot held still in. A
+    /// late controller answers only the newest state, so the state that carried a hold may
+    /// never be seen: a rise of the plant's count of held cycles, or a skipped state, counts as
+    /// a hold too.
     fn settling(&mut self, state: &RobotState) -> bool {
-        if state.status & (status::HOLDING | status::ANSWER_MISSED) != 0 {
+        let flagged = state.status & (status::HOLDING | status::ANSWER_MISSED) != 0;
+        let unseen = self
+            .previous
+            .is_some_and(|(seq, missed)| state.seq > seq + 1 || state.commands_missed > missed);
+        self.previous = Some((state.seq, state.commands_missed));
+        if flagged || unseen {
             self.jolted_at_ns = Some(state.stamp_ns);
         }
         self.jolted_at_ns
@@ -743,6 +754,28 @@ mod tests {
         };
         assert_eq!(jolt(status::ANSWER_MISSED), None, "a missed answer");
         assert_eq!(jolt(status::HOLDING), None, "the plant's own hold");
+        // A hold whose flagged state the controller skipped still shows: in the plant's count
+        // of held cycles, and in the gap of the sequence numbers.
+        let unseen = |count_it: bool| {
+            let mut r = runner(ActionSpec::Translate(translate()));
+            for ms in 0..900 {
+                r.step(&state(ms, [0.0; 3], [0.0, -0.2, 2.0], 0.0));
+            }
+            let mut ring = vec![-4.0];
+            ring.extend([-0.9; 15]);
+            ring.iter().enumerate().find_map(|(i, fy)| {
+                let seq = if count_it {
+                    900 + i as u64
+                } else {
+                    901 + i as u64
+                };
+                let mut s = state(seq, [0.0; 3], [0.0, *fy, 2.0], 0.0);
+                s.commands_missed = u64::from(count_it);
+                matches!(r.step(&s), Step::End(..)).then_some(i)
+            })
+        };
+        assert_eq!(unseen(true), None, "the count of held cycles rose");
+        assert_eq!(unseen(false), None, "a state was skipped");
         // Unflagged, the same ring is a touch, and ends the translate: what the flag is for.
         assert_eq!(jolt(0), Some(3), "the catch-up and two samples of the ring");
         // Once settled, a rise that lasts is felt again.

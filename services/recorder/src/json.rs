@@ -411,7 +411,7 @@ mod tests {
             r#""wrench_frame":1,"wrench_frame_name":"tool","status":17,"#,
             r#""status_flags":{"holding":true,"command_stale":false,"command_rejected":false,"#,
             r#""command_clamped":false,"simulated":true,"shutting_down":false,"#,
-            r#""protective_stop":false,"workspace_clamped":false},"#,
+            r#""protective_stop":false,"workspace_clamped":false,"answer_missed":false},"#,
             r#""applied_command_seq":-1,"commands_missed":3,"commands_clamped":1,"commands_rejected":2,"#,
             r#""workspace_clamped":0,"#,
             r#""protective_stop":{"axis":0,"axis_name":"none","value":0.0,"limit":0.0}}"#

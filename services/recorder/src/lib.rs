@@ -37,7 +37,7 @@ pub use channel::Channel;
 pub use csv::{csv_path, csv_paths, export_csv};
 pub use out::{declarations, Declaration, Out, TOPIC_PREFIX};
 pub use python::python_layouts;
-pub use read::{read_run, Run};
+pub use read::{read_run, recorded_state_count, Run};
 pub use record::{record, record_with, Recording, READY_ROLE, ROLE};
 pub use scene::{object_frame, TCP_FRAME, VIEW_PERIOD_NS, WORLD_FRAME};
 pub use schema::{schema, MESSAGE_ENCODING, SCHEMA_ENCODING};

@@ -144,6 +144,39 @@ fn task_of(bytes: &[u8]) -> Result<Option<String>> {
     Ok(None)
 }
 
+/// How many robot states a finished recording holds, from its summary's statistics (no message
+/// is decoded, so this is cheap after a long run).
+pub fn recorded_state_count(path: impl AsRef<Path>) -> Result<u64> {
+    let path = path.as_ref();
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    state_count(&bytes).with_context(|| format!("cannot count the states in {}", path.display()))
+}
+
+fn state_count(bytes: &[u8]) -> Result<u64> {
+    if !bytes.starts_with(mcap::MAGIC) {
+        bail!("not an MCAP file (it does not start with MCAP's magic bytes)");
+    }
+    let summary = mcap::Summary::read(bytes)
+        .context("not an MCAP file")?
+        .context("the recording has no summary: it was not finished")?;
+    let stats = summary
+        .stats
+        .context("the recording's summary has no statistics")?;
+    let wanted = Channel::RobotState.schema_name();
+    Ok(summary
+        .channels
+        .values()
+        .filter(|c| c.schema.as_ref().is_some_and(|s| s.name == wanted))
+        .map(|c| {
+            stats
+                .channel_message_counts
+                .get(&c.id)
+                .copied()
+                .unwrap_or(0)
+        })
+        .sum())
+}
+
 /// The instance named in the recording's metadata, if any.
 fn instance_of(bytes: &[u8]) -> Option<String> {
     let summary = mcap::Summary::read(bytes).ok()??;
