@@ -185,6 +185,8 @@ fn a_recording_holds_the_3d_view_with_epoch_times_stable_topics_and_its_task() {
 #[test]
 fn the_live_server_serves_robot_states_and_the_scene_to_a_websocket_client() {
     let _alone = common::alone_on_the_machine();
+    // The virtual environment first: made on a fresh machine, it takes longer than the run.
+    python::interpreter();
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()

@@ -31,6 +31,8 @@ fn python_with_package(script: &str) -> Command {
 #[test]
 fn python_reads_live_states_and_loads_the_recording_as_the_stack_wrote_them() {
     let _alone = common::alone_on_the_machine();
+    // The virtual environment first: made on a fresh machine, it takes longer than the run.
+    python::interpreter();
     let dir = common::scratch("python-package");
     let trace = dir.join("trace.csv");
     let recording = dir.join("run.mcap");
