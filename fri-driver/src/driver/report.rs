@@ -145,6 +145,7 @@ pub fn joint_state(seq: u64, stamp_ns: u64, msr: &Msr) -> JointState {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
 
     #[test]
     fn a_rise_of_the_miss_counter_is_a_missed_answer() {
@@ -159,7 +160,6 @@ mod tests {
         // A counter that starts again (a new interface session) is no miss.
         assert!(!answer_missed(Some(9), &msr));
     }
-    use nalgebra::{Translation3, UnitQuaternion};
 
     /// The flange that puts the TCP at `(x, y, z)` in the world, tool yaw 0.
     fn flange_for_tcp(mounting: &Mounting, x: f64, y: f64, z: f64) -> Isometry3<f64> {

@@ -731,16 +731,22 @@ mod tests {
         assert_eq!(ended, Some(ms + 2), "three states in a row");
     }
 
+    /// A translate 0.9 s in, at speed and past its free-motion window, rubbing with 0.2 N.
+    fn translate_at_speed() -> ActionRunner {
+        let mut r = runner(ActionSpec::Translate(translate()));
+        for ms in 0..900 {
+            r.step(&state(ms, [0.0; 3], [0.0, -0.2, 2.0], 0.0));
+        }
+        r
+    }
+
     #[test]
     fn the_jolt_of_a_held_cycle_is_no_contact_but_a_lasting_rise_still_is() {
         // In free motion at speed, a cycle the robot held still in (flagged by the plant)
         // followed by the ring of stopping and catching up: +2.4 N, -4 N, then ~0.9 N for
         // 15 ms, each far over the free-motion rise.
         let jolt = |held: u32| {
-            let mut r = runner(ActionSpec::Translate(translate()));
-            for ms in 0..900 {
-                r.step(&state(ms, [0.0; 3], [0.0, -0.2, 2.0], 0.0));
-            }
+            let mut r = translate_at_speed();
             let mut ring = vec![2.4, -4.0];
             ring.extend([-0.9; 15]);
             ring.extend([-0.2; 30]);
@@ -757,10 +763,7 @@ mod tests {
         // A hold whose flagged state the controller skipped still shows: in the plant's count
         // of held cycles, and in the gap of the sequence numbers.
         let unseen = |count_it: bool| {
-            let mut r = runner(ActionSpec::Translate(translate()));
-            for ms in 0..900 {
-                r.step(&state(ms, [0.0; 3], [0.0, -0.2, 2.0], 0.0));
-            }
+            let mut r = translate_at_speed();
             let mut ring = vec![-4.0];
             ring.extend([-0.9; 15]);
             ring.iter().enumerate().find_map(|(i, fy)| {
@@ -779,10 +782,7 @@ mod tests {
         // Unflagged, the same ring is a touch, and ends the translate: what the flag is for.
         assert_eq!(jolt(0), Some(3), "the catch-up and two samples of the ring");
         // Once settled, a rise that lasts is felt again.
-        let mut r = runner(ActionSpec::Translate(translate()));
-        for ms in 0..900 {
-            r.step(&state(ms, [0.0; 3], [0.0, -0.2, 2.0], 0.0));
-        }
+        let mut r = translate_at_speed();
         let mut held = state(900, [0.0; 3], [0.0, -0.2, 2.0], 0.0);
         held.status = status::ANSWER_MISSED;
         r.step(&held);

@@ -63,14 +63,25 @@ impl Run {
 /// instance's recording reads alike; channels of other kinds are skipped.
 pub fn read_run(path: impl AsRef<Path>) -> Result<Run> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    parse_run(&bytes).with_context(|| format!("cannot load the recording {}", path.display()))
+    parse_run(&read_bytes(path)?)
+        .with_context(|| format!("cannot load the recording {}", path.display()))
 }
 
-fn parse_run(bytes: &[u8]) -> Result<Run> {
+/// The bytes of the file at `path`, the path named if it cannot be read.
+fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))
+}
+
+/// Refuses what does not start as an MCAP file.
+fn check_magic(bytes: &[u8]) -> Result<()> {
     if !bytes.starts_with(mcap::MAGIC) {
         bail!("not an MCAP file (it does not start with MCAP's magic bytes)");
     }
+    Ok(())
+}
+
+fn parse_run(bytes: &[u8]) -> Result<Run> {
+    check_magic(bytes)?;
     let mut run = Run::default();
     let stream = mcap::MessageStream::new(bytes).context("not an MCAP file")?;
     for message in stream {
@@ -148,14 +159,12 @@ fn task_of(bytes: &[u8]) -> Result<Option<String>> {
 /// is decoded, so this is cheap after a long run).
 pub fn recorded_state_count(path: impl AsRef<Path>) -> Result<u64> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    state_count(&bytes).with_context(|| format!("cannot count the states in {}", path.display()))
+    state_count(&read_bytes(path)?)
+        .with_context(|| format!("cannot count the states in {}", path.display()))
 }
 
 fn state_count(bytes: &[u8]) -> Result<u64> {
-    if !bytes.starts_with(mcap::MAGIC) {
-        bail!("not an MCAP file (it does not start with MCAP's magic bytes)");
-    }
+    check_magic(bytes)?;
     let summary = mcap::Summary::read(bytes)
         .context("not an MCAP file")?
         .context("the recording has no summary: it was not finished")?;
