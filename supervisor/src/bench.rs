@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use bench::analysis::{analyse, analyse_runs, LoopStats};
 use bench::baseline::{initiator, responder, timer_loop};
+use bench::beside::Beside;
 use bench::report::{BenchConfig, BenchReport, LockstepSpeed, Loops, RtInForce};
 use bench::spread::RunSpread;
 use bench::udp::{free_ports, Udp};
@@ -103,12 +104,14 @@ pub struct BenchArgs {
     pub no_lockstep: bool,
     /// Serve the stack's run live to Foxglove on this address while it is measured (the
     /// recorder's process, as `run --foxglove` starts it), to see that the live view costs
-    /// the loop nothing.
+    /// the loop nothing: each run then also measures the stack without it, and the report
+    /// sets the two side by side.
     #[arg(long, value_name = "ADDR")]
     pub foxglove: Option<std::net::SocketAddr>,
     /// Run the ROS 2 bridge beside the measured stack, publishing every state (rate 0) to
     /// DDS domain `--ros2-domain`, to see what publishing to ROS 2 costs the loop. DDS
     /// discovers by multicast: on a shared machine run the bench in a network namespace.
+    /// Each run then also measures the stack without it, as with `--foxglove`.
     #[arg(long)]
     pub ros2: bool,
     /// The DDS domain of `--ros2`.
@@ -398,11 +401,42 @@ fn bench_in(
         block.cycles = args.cycles_per_run();
         let mut runs = Runs::default();
         let mut rt = Vec::new();
+        // With a service beside the loop, each round also runs the stack alone, first in
+        // every other round, so that the machine's drift falls on both alike.
+        let service = beside_service(args);
+        let mut alone_block = block.clone();
+        alone_block.foxglove = None;
+        alone_block.ros2 = false;
+        let mut alone_runs = Vec::new();
+        let mut alone_notes = Vec::new();
         // The loops in turn, block by block: a burst of host stalls falls on all of them.
         for round in 0..args.runs {
+            let alone_first = service.is_some() && round % 2 == 1;
+            let mut run_alone = |alone_runs: &mut Vec<_>| -> Result<()> {
+                if service.is_some() {
+                    let mut ignored = None;
+                    let (records, _) = run_stack(
+                        &alone_block,
+                        task,
+                        cores,
+                        exe,
+                        dir,
+                        &mut alone_notes,
+                        &mut ignored,
+                    )?;
+                    alone_runs.push(records);
+                }
+                Ok(())
+            };
+            if alone_first {
+                run_alone(&mut alone_runs)?;
+            }
             let mut held_now = None;
             let stack = run_stack(&block, task, cores, exe, dir, &mut notes, &mut held_now)?;
             held = Some(held.unwrap_or(0) + held_now.unwrap_or(0));
+            if !alone_first {
+                run_alone(&mut alone_runs)?;
+            }
             let timer = run_timer(&block, cores, exe, dir)?;
             let ipc = run_pair(&block, cores, exe, dir, "ipc")?;
             let udp = run_pair(&block, cores, exe, dir, "udp")?;
@@ -450,10 +484,32 @@ fn bench_in(
         );
         report.plant_held = held;
         report.spread = runs.spread();
+        // Each run of the stack notes the same services: once is enough.
+        let mut seen = std::collections::HashSet::new();
+        report.notes.retain(|note| seen.insert(note.clone()));
+        if let Some(service) = service {
+            report.set_beside(Beside::new(&service, &alone_runs, &runs.stack));
+        }
         Ok(report)
     })();
     load.stop_all(Duration::from_secs(2));
     result
+}
+
+/// What runs beside the measured loop, if anything: then the bench also measures the stack
+/// without it.
+fn beside_service(args: &BenchArgs) -> Option<String> {
+    let mut services = Vec::new();
+    if let Some(address) = args.foxglove {
+        services.push(format!("the Foxglove live view on ws://{address}"));
+    }
+    if args.ros2 {
+        services.push(format!(
+            "the ROS 2 bridge (every state, DDS domain {})",
+            args.ros2_domain
+        ));
+    }
+    (!services.is_empty()).then(|| services.join(" and "))
 }
 
 /// Every run's records, per loop.

@@ -132,6 +132,54 @@ fn a_short_bench_reports_every_distribution_and_target() {
 }
 
 #[test]
+fn a_bench_with_the_live_view_sets_it_beside_the_stack_alone() {
+    let _alone = alone_on_the_machine();
+    let dir = scratch("bench-beside");
+    let json_path = dir.join("bench.json");
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port();
+    let output = Command::new(supervisor_exe())
+        .args(["bench", "--cycles", "800", "--runs", "2", "--no-lockstep"])
+        .arg(format!("--foxglove=127.0.0.1:{port}"))
+        .arg("--out")
+        .arg(&json_path)
+        .output()
+        .expect("run the bench");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(0), "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("beside the loop: the Foxglove live view"),
+        "{stdout}"
+    );
+    assert_eq!(
+        stdout.matches("served live to Foxglove").count(),
+        1,
+        "one note, however many runs: {stdout}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    let beside = &report["beside"];
+    for side in ["alone_p50_per_run_us", "with_p50_per_run_us"] {
+        let runs = beside[side].as_array().unwrap();
+        assert_eq!(runs.len(), 2, "{side}: {beside}");
+        assert!(runs.iter().all(|p| p.as_f64().unwrap() > 0.0), "{beside}");
+    }
+    for side in ["alone", "with"] {
+        histogram_is_sane(&report, &format!("beside.{side}.round_trip"), 200);
+    }
+    // Two runs of each show a noise, so the verdict is given (whichever it is: timing is not
+    // judged here).
+    assert!(beside["within_noise"].is_boolean(), "{beside}");
+    let targets = report["targets"].as_array().unwrap();
+    let last = targets.last().unwrap();
+    assert_eq!(last["limit"], "within noise", "{last}");
+    assert_eq!(last["met"], beside["within_noise"], "{last}");
+}
+
+#[test]
 fn a_short_fri_bench_reports_every_hop_the_baselines_and_the_link_quality() {
     let _alone = alone_on_the_machine();
     let dir = scratch("bench-fri");

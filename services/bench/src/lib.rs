@@ -10,11 +10,15 @@
 //!   two bare hops per cycle;
 //! - the same over UDP on loopback ([`udp::Udp`]), the transport the stack does not use.
 //!
+//! With a service beside the loop (`--foxglove`, `--ros2`), [`beside`] compares the stack
+//! with it against the stack alone, in alternate runs.
+//!
 //! [`analysis`] turns the timestamps into [`stats::Histogram`]s, [`report`] into the table,
 //! the ratios and the targets.
 
 pub mod analysis;
 pub mod baseline;
+pub mod beside;
 pub mod fri;
 pub mod fri_remote;
 pub mod fri_report;

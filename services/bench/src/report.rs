@@ -117,6 +117,9 @@ pub struct BenchReport {
     pub plant_held: Option<u64>,
     /// How the key figures moved from run to run.
     pub spread: Vec<RunSpread>,
+    /// With a service beside the loop: the stack with it against the stack alone, in
+    /// alternate runs (the `stack` figures above are those with it).
+    pub beside: Option<crate::beside::Beside>,
     /// Observations a reader needs (e.g. a failed task during the stack run).
     pub notes: Vec<String>,
 }
@@ -323,8 +326,27 @@ impl BenchReport {
             targets,
             plant_held: None,
             spread: Vec::new(),
+            beside: None,
             notes,
         }
+    }
+
+    /// Add the comparison with a service beside the loop, and its target: the loop's
+    /// figures with the service stay within the noise of the runs without it.
+    pub fn set_beside(&mut self, beside: crate::beside::Beside) {
+        let f = |x: Option<f64>| x.map_or("n/a".to_string(), |x| format!("{x:.2}x"));
+        self.targets.push(Target {
+            name: "sense→command p50 with the service vs alone".into(),
+            value: format!(
+                "{} ({:.1} vs {:.1} µs)",
+                f(beside.p50_ratio),
+                beside.with.round_trip.p50_us,
+                beside.alone.round_trip.p50_us
+            ),
+            limit: "within noise".into(),
+            met: beside.within_noise,
+        });
+        self.beside = Some(beside);
     }
 
     /// The report as a text table.
@@ -410,6 +432,10 @@ impl BenchReport {
         if !self.spread.is_empty() {
             let _ = writeln!(out);
             spread_lines(&mut out, c.runs, &self.spread);
+        }
+        if let Some(beside) = &self.beside {
+            let _ = writeln!(out);
+            out.push_str(&beside.lines());
         }
         targets_and_measures(&mut out, &self.targets, &self.rt);
         for note in &self.notes {
