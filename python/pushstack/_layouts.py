@@ -8,7 +8,7 @@ writes it, and the same test fails while it differs. Do not edit.
 import ctypes
 from collections import namedtuple
 
-LAYOUT_VERSION = 5
+LAYOUT_VERSION = 6
 
 
 class Pose(ctypes.Structure):
@@ -84,7 +84,7 @@ class RobotState(ctypes.Structure):
     UNRECORDED = ("sent_ns",)
     SEQ_OR_NONE = ("applied_command_seq",)
     COUNTED = {}
-    TYPE_NAME = "pushstack.RobotState.v5"
+    TYPE_NAME = "pushstack.RobotState.v6"
 
     @classmethod
     def type_name(cls):
@@ -110,7 +110,7 @@ class TwistCommand(ctypes.Structure):
     UNRECORDED = ("state_received_ns", "sent_ns",)
     SEQ_OR_NONE = ()
     COUNTED = {}
-    TYPE_NAME = "pushstack.TwistCommand.v5"
+    TYPE_NAME = "pushstack.TwistCommand.v6"
 
     @classmethod
     def type_name(cls):
@@ -128,6 +128,7 @@ class ActionParams(ctypes.Structure):
         ("support_force", ctypes.c_double),
         ("support_damping", ctypes.c_double),
         ("align_gain", ctypes.c_double),
+        ("align_rate", ctypes.c_double),
         ("align_speed_limit", ctypes.c_double),
         ("lost_force", ctypes.c_double),
         ("lost_time", ctypes.c_double),
@@ -140,7 +141,7 @@ class ActionParams(ctypes.Structure):
         ("timeout", ctypes.c_double),
         ("wrench_filter_hz", ctypes.c_double),
     ]
-    SIZE = 152
+    SIZE = 160
     COMPONENTS = {}
     UNRECORDED = ()
     SEQ_OR_NONE = ()
@@ -156,12 +157,12 @@ class ActionCommand(ctypes.Structure):
         ("flags", ctypes.c_uint32),
         ("params", ActionParams),
     ]
-    SIZE = 168
+    SIZE = 176
     COMPONENTS = {}
     UNRECORDED = ()
     SEQ_OR_NONE = ()
     COUNTED = {}
-    TYPE_NAME = "pushstack.ActionCommand.v5"
+    TYPE_NAME = "pushstack.ActionCommand.v6"
 
     @classmethod
     def type_name(cls):
@@ -189,7 +190,7 @@ class ActionStatus(ctypes.Structure):
     UNRECORDED = ("reserved",)
     SEQ_OR_NONE = ()
     COUNTED = {}
-    TYPE_NAME = "pushstack.ActionStatus.v5"
+    TYPE_NAME = "pushstack.ActionStatus.v6"
 
     @classmethod
     def type_name(cls):
@@ -212,7 +213,7 @@ class ObjectPoses(ctypes.Structure):
     UNRECORDED = ("reserved",)
     SEQ_OR_NONE = ()
     COUNTED = {"poses": "count"}
-    TYPE_NAME = "pushstack.ObjectPoses.v5"
+    TYPE_NAME = "pushstack.ObjectPoses.v6"
 
     @classmethod
     def type_name(cls):
@@ -244,7 +245,7 @@ class LinkDiagnostics(ctypes.Structure):
     UNRECORDED = ("reserved",)
     SEQ_OR_NONE = ()
     COUNTED = {}
-    TYPE_NAME = "pushstack.LinkDiagnostics.v5"
+    TYPE_NAME = "pushstack.LinkDiagnostics.v6"
 
     @classmethod
     def type_name(cls):
@@ -268,7 +269,7 @@ class JointState(ctypes.Structure):
     UNRECORDED = ()
     SEQ_OR_NONE = ()
     COUNTED = {}
-    TYPE_NAME = "pushstack.JointState.v5"
+    TYPE_NAME = "pushstack.JointState.v6"
 
     @classmethod
     def type_name(cls):

@@ -78,9 +78,15 @@ pub struct PushParams {
     /// Apply the alignment law.
     #[serde(default = "d_true")]
     pub align: bool,
-    /// (m/s)/(N·m).
+    /// The paper's alignment gain k in `v = -k tau_z`, (m/s)/(N·m).
     #[serde(default = "d_align_gain")]
     pub align_gain: f64,
+    /// The alignment's rate r in `v = -r tau_z / F_y`, 1/s: the gain scheduled on the contact
+    /// force, so that the tool slides across a light object's face as decisively as across a
+    /// heavy one's (a fixed gain creeps across a light one, dragging it sideways). 0 (the
+    /// default): the fixed gain `align_gain`.
+    #[serde(default)]
+    pub align_rate: f64,
     /// Alignment deadband as a lever arm: no alignment while `|tau_z / F_y|` is below it, m.
     #[serde(default = "d_align_deadband")]
     pub align_deadband: f64,
@@ -566,6 +572,7 @@ impl PushParams {
             support_force: self.support_force,
             support_damping: self.support_damping,
             align_gain: self.align_gain,
+            align_rate: self.align_rate,
             align_speed_limit: self.align_speed_limit,
             regulation_lever: self.regulation_lever,
             align_deadband: self.align_deadband,
@@ -604,6 +611,7 @@ impl PushParams {
             max_speed: r.get("speed", |p| p.speed)?,
             align: has(action_flags::ALIGN),
             align_gain: r.get("align_gain", |p| p.align_gain)?,
+            align_rate: r.get("align_rate", |p| p.align_rate)?,
             align_deadband: r.get("align_deadband", |p| p.align_deadband)?,
             regulation_lever: r.get("regulation_lever", |p| p.regulation_lever)?,
             align_speed_limit: r.get("align_speed_limit", |p| p.align_speed_limit)?,
@@ -634,8 +642,8 @@ mod tests {
         prop::num::f64::NORMAL | prop::num::f64::SUBNORMAL | prop::num::f64::ZERO
     }
 
-    fn push_params(v: [f64; 16], align: bool, mode: PushMode, yaw: YawMode) -> PushParams {
-        let [distance, push_force, push_damping, max_speed, align_gain, align_deadband, regulation_lever, align_speed_limit, support_force, support_damping, lost_force, lost_time, yaw_amplitude, yaw_frequency, yaw_gain, timeout] =
+    fn push_params(v: [f64; 17], align: bool, mode: PushMode, yaw: YawMode) -> PushParams {
+        let [distance, push_force, push_damping, max_speed, align_gain, align_rate, align_deadband, regulation_lever, align_speed_limit, support_force, support_damping, lost_force, lost_time, yaw_amplitude, yaw_frequency, yaw_gain, timeout] =
             v;
         PushParams {
             distance,
@@ -644,6 +652,7 @@ mod tests {
             max_speed,
             align,
             align_gain,
+            align_rate,
             align_deadband,
             regulation_lever,
             align_speed_limit,
@@ -667,7 +676,7 @@ mod tests {
             Just(YawMode::Oscillate),
             Just(YawMode::Torque)
         ];
-        (prop::array::uniform16(finite()), any::<bool>(), mode, yaw)
+        (prop::array::uniform17(finite()), any::<bool>(), mode, yaw)
             .prop_map(|(v, align, mode, yaw)| push_params(v, align, mode, yaw))
     }
 
@@ -754,7 +763,7 @@ mod tests {
     // wire slots are also read by name elsewhere (recordings), so they are pinned here.
     #[test]
     fn each_parameter_lands_in_its_documented_wire_field() {
-        let values: [f64; 16] = std::array::from_fn(|i| i as f64 + 1.0);
+        let values: [f64; 17] = std::array::from_fn(|i| i as f64 + 1.0);
         let p = push_params(values, true, PushMode::Drag, YawMode::Torque);
         let c = ActionOrder {
             seq: 4,
@@ -775,6 +784,7 @@ mod tests {
             w.push_damping,
             w.speed,
             w.align_gain,
+            w.align_rate,
             w.align_deadband,
             w.regulation_lever,
             w.align_speed_limit,

@@ -19,12 +19,12 @@ use iceoryx2::prelude::ZeroCopySend;
 use crate::describe::{self, Code, Described, JOINTS7, QUATERNION, VECTOR3};
 
 /// Bumped whenever any message layout changes; part of every type name.
-pub const LAYOUT_VERSION: u32 = 5;
+pub const LAYOUT_VERSION: u32 = 6;
 
 /// Position and orientation of a frame.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Pose.v5")]
+#[type_name("pushstack.Pose.v6")]
 pub struct Pose {
     /// Origin in the parent frame, m.
     #[describe(about = "Origin in the world frame", unit = "m", axes = VECTOR3)]
@@ -46,7 +46,7 @@ impl Default for Pose {
 /// Linear and angular velocity.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Twist.v5")]
+#[type_name("pushstack.Twist.v6")]
 pub struct Twist {
     /// m/s.
     #[describe(about = "Linear velocity", unit = "m/s", axes = VECTOR3, short = "v")]
@@ -59,7 +59,7 @@ pub struct Twist {
 /// Force then torque: the wrench the environment applies to the end-effector.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.Wrench.v5")]
+#[type_name("pushstack.Wrench.v6")]
 pub struct Wrench {
     /// N.
     #[describe(about = "Force", unit = "N", axes = VECTOR3, short = "f")]
@@ -300,7 +300,7 @@ impl TryFrom<u32> for WrenchAxis {
 /// The protective limit that stopped the plant, if one did.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ProtectiveStop.v5")]
+#[type_name("pushstack.ProtectiveStop.v6")]
 pub struct ProtectiveStop {
     /// The [`WrenchAxis`] whose limit was exceeded; 0 while none was.
     #[describe(about = "Wrench axis whose limit was exceeded, 0 if none", code = WrenchAxis::CODE)]
@@ -347,7 +347,7 @@ impl std::fmt::Display for ProtectiveStop {
 /// What the plant measured at the start of cycle `seq`. Published once per cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.RobotState.v5")]
+#[type_name("pushstack.RobotState.v6")]
 #[describe(about = "What the plant measured in one cycle")]
 pub struct RobotState {
     /// Cycle number, starting at 0, +1 per cycle.
@@ -419,7 +419,7 @@ pub mod command_flags {
 /// The controller's answer to one [`RobotState`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.TwistCommand.v5")]
+#[type_name("pushstack.TwistCommand.v6")]
 #[describe(about = "The controller's answer to one state")]
 pub struct TwistCommand {
     /// Command number, +1 per command.
@@ -544,7 +544,7 @@ pub mod action_flags {
 /// the one mapping to and from this record.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionParams.v5")]
+#[type_name("pushstack.ActionParams.v6")]
 pub struct ActionParams {
     /// Nominal speed of the action's main motion, m/s (reorient: turn rate, rad/s).
     #[describe(about = "Nominal speed of the main motion, m/s (reorient: rad/s)")]
@@ -571,6 +571,11 @@ pub struct ActionParams {
     /// Alignment gain k in `v_along = -k tau_z`, (m/s)/(N·m).
     #[describe(about = "Alignment gain k in v = -k tau_z, (m/s)/(N·m)")]
     pub align_gain: f64,
+    /// Alignment rate r in `v_along = -r tau_z / F_y` (the paper's law with its gain
+    /// scheduled on the contact force: one rate for every object weight), 1/s; 0: the fixed
+    /// gain `align_gain`.
+    #[describe(about = "Alignment rate r in v = -r tau_z / F_y, 1/s (0: the fixed gain)")]
+    pub align_rate: f64,
     /// Limit on the along-face alignment speed, m/s.
     #[describe(about = "Limit on the alignment speed, m/s")]
     pub align_speed_limit: f64,
@@ -616,7 +621,7 @@ pub struct ActionParams {
 /// The supervisor's order to start one action.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionCommand.v5")]
+#[type_name("pushstack.ActionCommand.v6")]
 #[describe(about = "The order to start one action")]
 pub struct ActionCommand {
     /// Action number, +1 per action, starting at 1.
@@ -758,7 +763,7 @@ impl TryFrom<u32> for EndReason {
 /// The controller's report on an action: sent when it starts and when it ends.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ActionStatus.v5")]
+#[type_name("pushstack.ActionStatus.v6")]
 #[describe(about = "The start or end of an action")]
 pub struct ActionStatus {
     /// `seq` of the action reported on.
@@ -855,7 +860,7 @@ impl TryFrom<u32> for RequestKind {
 /// the plant's command gate like every other command.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.OperatorRequest.v5")]
+#[type_name("pushstack.OperatorRequest.v6")]
 #[describe(about = "A request from outside the stack")]
 pub struct OperatorRequest {
     /// Request number, +1 per request, from 1.
@@ -894,7 +899,7 @@ pub const MAX_OBJECTS: usize = 16;
 /// Ground-truth object poses, published by a simulated plant only.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.ObjectPoses.v5")]
+#[type_name("pushstack.ObjectPoses.v6")]
 #[describe(about = "Ground-truth object poses")]
 pub struct ObjectPoses {
     /// The `seq` of the robot state of the same cycle.
@@ -922,7 +927,7 @@ pub struct ObjectPoses {
 /// the driver once per cycle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.LinkDiagnostics.v5")]
+#[type_name("pushstack.LinkDiagnostics.v6")]
 #[describe(about = "Health of the robot link")]
 pub struct LinkDiagnostics {
     /// The `seq` of the robot state of the same cycle.
@@ -977,7 +982,7 @@ pub struct LinkDiagnostics {
 /// per cycle. Joints are in chain order from the base (FRI's joint arrays).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Described)]
-#[type_name("pushstack.JointState.v5")]
+#[type_name("pushstack.JointState.v6")]
 #[describe(about = "The arm's joints as the robot controller reports them")]
 pub struct JointState {
     /// The `seq` of the robot state of the same cycle.
@@ -1089,8 +1094,8 @@ mod tests {
         assert_eq!(size_of::<TwistCommand>(), 24 + 48 + 8 + 16);
         assert_eq!(offset_of!(TwistCommand, state_received_ns), 80);
         assert_eq!(offset_of!(TwistCommand, sent_ns), 88);
-        assert_eq!(size_of::<ActionParams>(), 19 * 8);
-        assert_eq!(size_of::<ActionCommand>(), 16 + 152);
+        assert_eq!(size_of::<ActionParams>(), 20 * 8);
+        assert_eq!(size_of::<ActionCommand>(), 16 + 160);
         assert_eq!(size_of::<ActionStatus>(), 24 + 24 + 8 + 32);
         assert_eq!(size_of::<ObjectPoses>(), 24 + 56 * MAX_OBJECTS);
         assert_eq!(size_of::<LinkDiagnostics>(), 16 + 8 + 24 + 32 + 56 + 8);

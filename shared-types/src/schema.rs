@@ -1229,6 +1229,7 @@ fn validate_push(p: &PushParams, l: &Limits, q: &dyn Fn(&str) -> String) -> Resu
     check_positive(p.push_damping, 1e5, q("push_damping"), "N·s/m")?;
     check_positive(p.max_speed, vmax, q("max_speed"), speed_unit)?;
     check_range(p.align_gain, 0.0, 10.0, q("align_gain"), "(m/s)/(N·m)")?;
+    check_range(p.align_rate, 0.0, 100.0, q("align_rate"), "1/s")?;
     check_range(p.regulation_lever, 0.0, 1.0, q("regulation_lever"), "m")?;
     check_range(p.align_deadband, 0.0, 1.0, q("align_deadband"), "m")?;
     check_positive(

@@ -265,6 +265,7 @@ fn gains(action: &Action) -> Option<String> {
             push_damping,
             max_speed,
             align_gain,
+            align_rate,
             align_deadband,
             regulation_lever,
             align_speed_limit,
@@ -276,7 +277,7 @@ fn gains(action: &Action) -> Option<String> {
             yaw_gain,
             ..
         }) => Some(format!(
-            "push {mode:?}: F {push_force} D {push_damping} v {max_speed} k {align_gain} \
+            "push {mode:?}: F {push_force} D {push_damping} v {max_speed} k {align_gain} rate {align_rate} \
              band {align_deadband} lever {regulation_lever} valign {align_speed_limit} \
              support {support_force}/{support_damping} yaw {yaw_amplitude}/{yaw_frequency}/{yaw_gain}"
         )),

@@ -8,6 +8,7 @@ float64 push_damping  # Admittance damping along the push axis, N·s/m
 float64 support_force  # Support force kept along z, N
 float64 support_damping  # Admittance damping along z, N·s/m
 float64 align_gain  # Alignment gain k in v = -k tau_z, (m/s)/(N·m)
+float64 align_rate  # Alignment rate r in v = -r tau_z / F_y, 1/s (0: the fixed gain)
 float64 align_speed_limit  # Limit on the alignment speed, m/s
 float64 lost_force  # Force below which contact counts as lost, N
 float64 lost_time  # How long contact may stay lost, s

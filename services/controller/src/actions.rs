@@ -11,8 +11,8 @@ use shared_types::{
 
 use crate::filter::WrenchFilter;
 use crate::laws::{
-    admittance, alignment, alignment_engaged, loss_threshold, oscillation, regulated_push_speed,
-    touching_speed_limit, yaw_feedback, FreeMotion,
+    admittance, alignment, alignment_engaged, alignment_gain, loss_threshold, oscillation,
+    regulated_push_speed, touching_speed_limit, yaw_feedback, FreeMotion,
 };
 
 /// What one action does with one state.
@@ -361,6 +361,7 @@ impl ActionRunner {
                     now: contact_lever(torque_z, -force.y, threshold),
                     slow: contact_lever(slow.torque[2], -slow.force[1], threshold),
                     slow_force: -slow.force[1],
+                    force: lever_force(-force.y, threshold),
                 };
                 twist = push_twist(
                     &p,
@@ -479,7 +480,13 @@ fn calibration_time(action: &ActionSpec) -> f64 {
 /// the offset, independent of how hard the object resists. The force is taken as at least
 /// `loss` (and [`LEVER_FORCE_FLOOR`]): without contact the ratio means nothing.
 fn contact_lever(torque_z: f64, resisting: f64, loss: f64) -> f64 {
-    torque_z / resisting.max(loss).max(LEVER_FORCE_FLOOR)
+    torque_z / lever_force(resisting, loss)
+}
+
+/// The force a lever arm is taken with: the resisting force, at least `loss` and
+/// [`LEVER_FORCE_FLOOR`].
+fn lever_force(resisting: f64, loss: f64) -> f64 {
+    resisting.max(loss).max(LEVER_FORCE_FLOOR)
 }
 
 /// The contact's lever arm as measured now, for the speed regulation (which must stop the push
@@ -491,6 +498,9 @@ struct Levers {
     slow: f64,
     /// The low-passed resisting force the slow lever was taken with, N.
     slow_force: f64,
+    /// The resisting force the lever `now` was taken with, floored as [`contact_lever`]
+    /// floors it, N.
+    force: f64,
 }
 
 /// The twist of a push (or drag) in contact, `elapsed` s after it started. `levers` are the
@@ -525,7 +535,8 @@ fn push_twist(
                 // rests until the push has closed in again.
                 *aligning = levers.slow_force >= touch_force
                     && alignment_engaged(*aligning, levers.slow, p.align_deadband);
-                twist.linear[0] = alignment(torque_z, p.align_gain, *aligning, p.align_speed_limit);
+                let gain = alignment_gain(p.align_gain, p.align_rate, levers.force);
+                twist.linear[0] = alignment(torque_z, gain, *aligning, p.align_speed_limit);
             }
             // While the tool slides across the object's face the push goes on slowly: fast,
             // it carries a light object along sideways (a sliding object has no friction left
@@ -614,6 +625,7 @@ mod tests {
             max_speed: 0.02,
             align: false,
             align_gain: 0.2,
+            align_rate: 0.0,
             align_deadband: 0.0,
             regulation_lever: 0.0,
             align_speed_limit: 0.05,

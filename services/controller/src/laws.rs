@@ -29,6 +29,26 @@ pub fn alignment(torque_z: f64, gain: f64, engaged: bool, limit: f64) -> f64 {
     }
 }
 
+/// Below this contact force (N) the alignment's gain is no longer raised: a lever arm taken
+/// with a force this small is mostly the sensor's drift (0.01 N·m of drifted torque reads as
+/// 2.5 mm at 4 N, as 2 cm at 0.5 N), and a tool sliding fast on it hunts from end to end of the
+/// face.
+pub const ALIGN_SCHEDULE_FORCE_FLOOR: f64 = 4.0;
+
+/// The alignment gain for a contact pressed with `force` (N): the paper's fixed `gain` k, or
+/// with a `rate` r > 0 the gain scheduled on the force, `max(k, r / F)` with F at least
+/// [`ALIGN_SCHEDULE_FORCE_FLOOR`]. Then `v = -k tau_z = -r * lever` for light objects: the
+/// lever arm closes at the rate r however little the object resists, where a fixed gain tuned
+/// on a heavy object creeps across a light one's face and drags it sideways the whole time.
+/// Heavy objects keep the fixed gain, which already slides decisively.
+pub fn alignment_gain(gain: f64, rate: f64, force: f64) -> f64 {
+    if rate > 0.0 {
+        gain.max(rate / force.max(ALIGN_SCHEDULE_FORCE_FLOOR))
+    } else {
+        gain
+    }
+}
+
 /// Share of the alignment deadband at which an engaged alignment lets go: it engages when the
 /// contact's lever arm leaves the band and rests again only once the lever is back within this
 /// share of it. A single threshold switched the alignment on and off at its edge from one
@@ -153,6 +173,24 @@ pub fn yaw_feedback(torque_z: f64, gain: f64, limit: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_scheduled_gain_closes_the_lever_at_one_rate_for_light_objects() {
+        // Without a rate the paper's fixed gain.
+        assert_eq!(alignment_gain(1.0, 0.0, 5.0), 1.0);
+        let lever = 0.02;
+        let slide =
+            |force: f64| alignment(lever * force, alignment_gain(1.0, 10.0, force), true, 1.0);
+        // With a rate, the same lever arm gives the same slide at 5 N as at 8 N: -r * lever.
+        assert!((slide(5.0) - slide(8.0)).abs() < 1e-12);
+        assert!((slide(5.0) + 10.0 * lever).abs() < 1e-12, "{}", slide(5.0));
+        // A heavy object keeps the fixed gain, which is the faster there.
+        assert_eq!(alignment_gain(1.0, 10.0, 30.0), 1.0);
+        // Below the floor the gain stops rising: no force, no division by it.
+        let floor = ALIGN_SCHEDULE_FORCE_FLOOR;
+        assert_eq!(alignment_gain(1.0, 10.0, 0.5), 10.0 / floor);
+        assert_eq!(alignment_gain(1.0, 10.0, 0.0), 10.0 / floor);
+    }
 
     #[test]
     fn admittance_moves_toward_the_reference_force() {

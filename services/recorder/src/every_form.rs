@@ -163,8 +163,8 @@ fn every_message_field_is_in_every_form() {
         every_form_carries_every_leaf::<LinkDiagnostics>("LinkDiagnostics"),
         every_form_carries_every_leaf::<JointState>("JointState"),
     ];
-    // 2 + 7 + 6 + 6 + 6 + 1 + 3; 3 + 6 + 2; 3 + 19; 9; 3 + 2 x 7; 12 + 7; 2 + 4 x 7.
-    assert_eq!(leaves, [31, 11, 22, 9, 17, 19, 30]);
+    // 2 + 7 + 6 + 6 + 6 + 1 + 3; 3 + 6 + 2; 3 + 20; 9; 3 + 2 x 7; 12 + 7; 2 + 4 x 7.
+    assert_eq!(leaves, [31, 11, 23, 9, 17, 19, 30]);
 }
 
 #[test]
