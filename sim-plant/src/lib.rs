@@ -3,6 +3,7 @@
 
 pub mod friction;
 pub mod plant;
+pub mod replay;
 pub mod sensor;
 pub mod trace;
 pub mod validation;

@@ -457,7 +457,7 @@ fn bench_in(
             // Measured without the background load: it is the simulation's speed that is
             // asked for, not the machine's under load.
             load.stop_all(Duration::from_secs(2));
-            Some(lockstep_speed(task, exe)?)
+            Some(lockstep_speed(task, exe, dir)?)
         };
         let mut report = BenchReport::new(
             BenchConfig {
@@ -809,13 +809,45 @@ pub(crate) fn run_pair(
 }
 
 /// The default task's lockstep speed, through `supervisor run`'s own code.
-fn lockstep_speed(task: &ResolvedTask, exe: &Path) -> Result<LockstepSpeed> {
-    let summary = run(
+fn lockstep_speed(task: &ResolvedTask, exe: &Path, dir: &Path) -> Result<LockstepSpeed> {
+    let summary = lockstep_run(task, exe, None)?;
+    // A second run records the TCP's path (the trace is written at the plant's exit, so the
+    // first run's time carries none of it); the same path through the scene's world alone is
+    // what lockstep would cost without IPC.
+    let trace = dir.join("lockstep-trace.csv");
+    lockstep_run(task, exe, Some(trace.clone()))?;
+    let path = sim_plant::replay::read_tcp_path(&trace)?;
+    let bare = sim_plant::replay::time_bare_steps(task.scene(), &path);
+    let steps = path.len().saturating_sub(1).max(1) as f64;
+    // The loop's own pace: the wall time from launch to the end also holds the processes'
+    // start-up and shutdown, which a longer task would spread thinner.
+    let cycle_us = summary.cycle_wall_us.unwrap_or_else(|| {
+        summary.wall_s * 1e6 / (summary.simulated_s / task.scene().physics.dt).max(1.0)
+    });
+    let bare_step_us = bare.as_secs_f64() * 1e6 / steps;
+    Ok(LockstepSpeed {
+        simulated_s: summary.simulated_s,
+        wall_s: summary.wall_s,
+        speed_ratio: summary.speed_ratio,
+        success: summary.success,
+        cycle_us,
+        bare_step_us,
+        ipc_cost_ratio: (bare_step_us > 0.0).then(|| cycle_us / bare_step_us),
+    })
+}
+
+/// One lockstep run of `task` through `supervisor run`'s own code, silent.
+fn lockstep_run(
+    task: &ResolvedTask,
+    exe: &Path,
+    trace: Option<PathBuf>,
+) -> Result<crate::summary::Summary> {
+    run(
         task,
         &RunOptions {
             clock: ClockMode::Lockstep,
             instance: None,
-            trace: None,
+            trace,
             verbosity: Verbosity::Silent,
             service_exe: Some(exe.to_path_buf()),
             cpu: None,
@@ -825,13 +857,7 @@ fn lockstep_speed(task: &ResolvedTask, exe: &Path) -> Result<LockstepSpeed> {
             start_step: crate::health::DEFAULT_START_STEP,
             robot: Default::default(),
         },
-    )?;
-    Ok(LockstepSpeed {
-        simulated_s: summary.simulated_s,
-        wall_s: summary.wall_s,
-        speed_ratio: summary.speed_ratio,
-        success: summary.success,
-    })
+    )
 }
 
 /// One baseline process: real-time setup as its role, then its loop.

@@ -190,6 +190,8 @@ pub struct Watch {
     armed_at: Instant,
     /// When the first state came: the controller's first command is due within a start step.
     first_state_at: Option<Instant>,
+    /// The first state's sequence number.
+    first_seq: Option<u64>,
 }
 
 impl Watch {
@@ -217,6 +219,7 @@ impl Watch {
             last_liveness: Instant::now(),
             armed_at: Instant::now(),
             first_state_at: None,
+            first_seq: None,
         }
     }
 
@@ -238,6 +241,7 @@ impl Watch {
                 self.last_change = Instant::now();
             }
             self.first_state_at.get_or_insert_with(Instant::now);
+            self.first_seq.get_or_insert(state.seq);
             self.last_state = Some(state);
         }
         if let Some(command) = self.commands.latest()? {
@@ -250,6 +254,14 @@ impl Watch {
             self.last_link = Some(link);
         }
         Ok(())
+    }
+
+    /// Wall time per cycle from the first state seen to the newest, µs: the loop's own pace,
+    /// without the start-up and the shutdown around it. None before two states.
+    pub fn wall_per_cycle_us(&self) -> Option<f64> {
+        let (first_at, first_seq, last) = (self.first_state_at?, self.first_seq?, self.last_state?);
+        let cycles = last.seq.checked_sub(first_seq).filter(|&c| c > 0)?;
+        Some(self.last_change.duration_since(first_at).as_secs_f64() * 1e6 / cycles as f64)
     }
 
     /// Plant time of the newest state, s.

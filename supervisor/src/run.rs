@@ -162,6 +162,7 @@ pub fn run(task: &ResolvedTask, options: &RunOptions) -> Result<Summary> {
         // A real robot has no ground truth: there the task succeeds when its actions do.
         judge_goal: !matches!(options.plant, PlantChoice::Fri(Some(_))),
         wall_s: wall_start.elapsed().as_secs_f64(),
+        cycle_wall_us: stack.watch.wall_per_cycle_us(),
         recording: options.record.as_ref().map(|p| {
             if recorder_killed {
                 format!(

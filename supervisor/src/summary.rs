@@ -94,6 +94,10 @@ pub struct Summary {
     pub wall_s: f64,
     /// Simulated seconds per wall second.
     pub speed_ratio: f64,
+    /// Wall time per cycle between the first state the supervisor saw and the last, µs: the
+    /// loop's pace without the start-up and shutdown that `wall_s` includes.
+    #[serde(default)]
+    pub cycle_wall_us: Option<f64>,
     /// The MCAP recording, if one was made.
     pub recording: Option<String>,
     /// Robot states in the recording (None: no recording, or none that could be counted).
@@ -216,6 +220,10 @@ pub struct RunRecord {
     pub judge_goal: bool,
     /// Wall time from launch to the end, s.
     pub wall_s: f64,
+    /// Wall time per cycle of the loop itself, µs (see [`Watch::wall_per_cycle_us`]).
+    ///
+    /// [`Watch::wall_per_cycle_us`]: crate::health::Watch::wall_per_cycle_us
+    pub cycle_wall_us: Option<f64>,
     /// The MCAP recording, if one was made.
     pub recording: Option<String>,
     /// The robot states it holds, if it was finished and could be counted.
@@ -283,6 +291,7 @@ pub fn judge(task: &ResolvedTask, run: RunRecord) -> Summary {
         } else {
             0.0
         },
+        cycle_wall_us: run.cycle_wall_us,
         recording: run.recording,
         recorded_states: run.recorded_states,
         recording_states_missing: run
@@ -501,6 +510,7 @@ mod tests {
             final_truth,
             judge_goal: true,
             wall_s: 2.0,
+            cycle_wall_us: None,
             recording: None,
             recorded_states: None,
         }

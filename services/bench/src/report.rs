@@ -54,6 +54,15 @@ pub struct LockstepSpeed {
     pub speed_ratio: f64,
     /// Whether the task succeeded.
     pub success: bool,
+    /// Wall time of one lockstep cycle of the stack (plant, controller and supervisor
+    /// exchanging their messages through iceoryx2), µs.
+    pub cycle_us: f64,
+    /// Wall time of one cycle of the same run's TCP path replayed through the scene's world
+    /// in-process (a sense and a physics step, nothing else), µs.
+    pub bare_step_us: f64,
+    /// `cycle_us / bare_step_us`: what the processes and their IPC cost lockstep on top of
+    /// the physics (1 would be free).
+    pub ipc_cost_ratio: Option<f64>,
 }
 
 /// Stack over baseline (None where the baseline is zero or missing).
@@ -301,8 +310,13 @@ impl BenchReport {
             Some(l) => Target {
                 name: "lockstep default task vs real time".into(),
                 value: format!(
-                    "{:.1}x ({:.2} s simulated in {:.3} s)",
-                    l.speed_ratio, l.simulated_s, l.wall_s
+                    "{:.1}x ({:.2} s simulated in {:.3} s; cycle {:.1} µs, physics alone {:.1} µs: {})",
+                    l.speed_ratio,
+                    l.simulated_s,
+                    l.wall_s,
+                    l.cycle_us,
+                    l.bare_step_us,
+                    fmt_ratio(l.ipc_cost_ratio)
                 ),
                 limit: ">= 20x".into(),
                 met: Some(l.success && l.speed_ratio >= 20.0),
@@ -505,6 +519,9 @@ mod tests {
                 wall_s: 0.5,
                 speed_ratio: 40.0,
                 success: true,
+                cycle_us: 25.0,
+                bare_step_us: 20.0,
+                ipc_cost_ratio: Some(1.25),
             }),
             vec!["a note".into()],
         );
