@@ -404,38 +404,33 @@ fn bench_in(
         // With a service beside the loop, each round also runs the stack alone, first in
         // every other round, so that the machine's drift falls on both alike.
         let service = beside_service(args);
-        let mut alone_block = block.clone();
-        alone_block.foxglove = None;
-        alone_block.ros2 = false;
+        let alone_block = service.is_some().then(|| BenchArgs {
+            foxglove: None,
+            ros2: false,
+            ..block.clone()
+        });
         let mut alone_runs = Vec::new();
+        // The runs alone note what the runs with the service note, less the service.
         let mut alone_notes = Vec::new();
         // The loops in turn, block by block: a burst of host stalls falls on all of them.
         for round in 0..args.runs {
-            let alone_first = service.is_some() && round % 2 == 1;
-            let mut run_alone = |alone_runs: &mut Vec<_>| -> Result<()> {
-                if service.is_some() {
-                    let mut ignored = None;
-                    let (records, _) = run_stack(
-                        &alone_block,
-                        task,
-                        cores,
-                        exe,
-                        dir,
-                        &mut alone_notes,
-                        &mut ignored,
-                    )?;
+            let alone_first = round % 2 == 1;
+            let mut run_alone = || -> Result<()> {
+                if let Some(alone) = &alone_block {
+                    let (records, _) =
+                        run_stack(alone, task, cores, exe, dir, &mut alone_notes, &mut None)?;
                     alone_runs.push(records);
                 }
                 Ok(())
             };
             if alone_first {
-                run_alone(&mut alone_runs)?;
+                run_alone()?;
             }
             let mut held_now = None;
             let stack = run_stack(&block, task, cores, exe, dir, &mut notes, &mut held_now)?;
             held = Some(held.unwrap_or(0) + held_now.unwrap_or(0));
             if !alone_first {
-                run_alone(&mut alone_runs)?;
+                run_alone()?;
             }
             let timer = run_timer(&block, cores, exe, dir)?;
             let ipc = run_pair(&block, cores, exe, dir, "ipc")?;

@@ -46,19 +46,28 @@ fn histogram_is_sane(report: &serde_json::Value, path: &str, min_count: u64) {
     assert!(over[0] <= count, "{path}");
 }
 
-#[test]
-fn a_short_bench_reports_every_distribution_and_target() {
-    let _alone = alone_on_the_machine();
-    let dir = scratch("bench");
-    let json_path = dir.join("bench.json");
+/// Run `supervisor bench ARGS --out <scratch>/bench.json`, which must succeed: its standard
+/// output and its JSON report.
+fn run_bench(scratch_name: &str, args: &[&str]) -> (String, serde_json::Value) {
+    let json_path = scratch(scratch_name).join("bench.json");
     let output = Command::new(supervisor_exe())
-        .args(["bench", "--cycles", "400", "--runs", "1", "--out"])
+        .arg("bench")
+        .args(args)
+        .arg("--out")
         .arg(&json_path)
         .output()
         .expect("run the bench");
-    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(0), "{stdout}\n{stderr}");
+    let report = serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    (stdout, report)
+}
+
+#[test]
+fn a_short_bench_reports_every_distribution_and_target() {
+    let _alone = alone_on_the_machine();
+    let (stdout, report) = run_bench("bench", &["--cycles", "400", "--runs", "1"]);
     for needle in [
         "stack: plant → controller hop",
         "stack: controller compute",
@@ -76,8 +85,6 @@ fn a_short_bench_reports_every_distribution_and_target() {
     ] {
         assert!(stdout.contains(needle), "no `{needle}` in:\n{stdout}");
     }
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
     assert_eq!(report["config"]["cycles"], 400);
     assert!(report["config"]["command"]
         .as_str()
@@ -134,22 +141,15 @@ fn a_short_bench_reports_every_distribution_and_target() {
 #[test]
 fn a_bench_with_the_live_view_sets_it_beside_the_stack_alone() {
     let _alone = alone_on_the_machine();
-    let dir = scratch("bench-beside");
-    let json_path = dir.join("bench.json");
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .expect("a free port")
         .port();
-    let output = Command::new(supervisor_exe())
-        .args(["bench", "--cycles", "800", "--runs", "2", "--no-lockstep"])
-        .arg(format!("--foxglove=127.0.0.1:{port}"))
-        .arg("--out")
-        .arg(&json_path)
-        .output()
-        .expect("run the bench");
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(0), "{stdout}\n{stderr}");
+    let foxglove = format!("--foxglove=127.0.0.1:{port}");
+    let (stdout, report) = run_bench(
+        "bench-beside",
+        &["--cycles", "800", "--runs", "2", "--no-lockstep", &foxglove],
+    );
     assert!(
         stdout.contains("beside the loop: the Foxglove live view"),
         "{stdout}"
@@ -159,8 +159,6 @@ fn a_bench_with_the_live_view_sets_it_beside_the_stack_alone() {
         1,
         "one note, however many runs: {stdout}"
     );
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
     let beside = &report["beside"];
     for side in ["alone_p50_per_run_us", "with_p50_per_run_us"] {
         let runs = beside[side].as_array().unwrap();
@@ -182,18 +180,10 @@ fn a_bench_with_the_live_view_sets_it_beside_the_stack_alone() {
 #[test]
 fn a_short_fri_bench_reports_every_hop_the_baselines_and_the_link_quality() {
     let _alone = alone_on_the_machine();
-    let dir = scratch("bench-fri");
-    let json_path = dir.join("bench-fri.json");
-    let output = Command::new(supervisor_exe())
-        .args([
-            "bench", "--plant", "fri", "--cycles", "500", "--runs", "1", "--out",
-        ])
-        .arg(&json_path)
-        .output()
-        .expect("run the FRI bench");
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(0), "{stdout}\n{stderr}");
+    let (stdout, report) = run_bench(
+        "bench-fri",
+        &["--plant", "fri", "--cycles", "500", "--runs", "1"],
+    );
     for needle in [
         "stack: KRC round trip",
         "stack: driver → controller hop",
@@ -208,8 +198,6 @@ fn a_short_fri_bench_reports_every_hop_the_baselines_and_the_link_quality() {
     ] {
         assert!(stdout.contains(needle), "no `{needle}` in:\n{stdout}");
     }
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
     assert_eq!(report["config"]["cycles"], 500);
     assert_eq!(report["config"]["runs"], 1);
     assert!(report["config"]["command"]

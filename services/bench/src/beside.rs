@@ -5,6 +5,8 @@
 use serde::Serialize;
 
 use crate::analysis::{analyse, analyse_runs, LoopStats};
+use crate::report::{fmt_ratio, rate, ratio};
+use crate::spread::RunSpread;
 use runtime::timing::CycleTiming;
 
 /// The stack alone against the stack with a service beside it, measured side by side.
@@ -40,8 +42,7 @@ impl Beside {
         };
         let (alone_p50, with_p50) = (p50s(alone), p50s(with));
         let (alone_stats, with_stats) = (analyse_runs(alone), analyse_runs(with));
-        let ratio = |a: f64, b: f64| (b > 0.0 && a.is_finite()).then(|| a / b);
-        let per_10k = |l: &LoopStats| l.deadline_misses as f64 * 1e4 / l.cycles.max(1) as f64;
+        let per_10k = |l: &LoopStats| rate(l.deadline_misses, l.cycles) * 1e4;
         Self {
             service: service.to_string(),
             p50_ratio: ratio(with_stats.round_trip.p50_us, alone_stats.round_trip.p50_us),
@@ -63,7 +64,6 @@ impl Beside {
                 .collect::<Vec<_>>()
                 .join(", ")
         };
-        let f = |x: Option<f64>| x.map_or("n/a".to_string(), |x| format!("{x:.2}x"));
         let verdict = match self.within_noise {
             Some(true) => "within the noise of the runs alone",
             Some(false) => "OUTSIDE the noise of the runs alone",
@@ -79,10 +79,10 @@ impl Beside {
             each(&self.alone_p50_per_run_us),
             self.with.round_trip.p50_us,
             each(&self.with_p50_per_run_us),
-            f(self.p50_ratio),
+            fmt_ratio(self.p50_ratio),
             self.alone.round_trip.p99_us,
             self.with.round_trip.p99_us,
-            f(self.p99_ratio),
+            fmt_ratio(self.p99_ratio),
             self.late_per_10k.0,
             self.late_per_10k.1,
         )
@@ -94,8 +94,7 @@ fn within_noise(alone: &[f64], with: &[f64]) -> Option<bool> {
     if alone.len() < 2 || with.len() < 2 {
         return None;
     }
-    let min = alone.iter().copied().fold(f64::INFINITY, f64::min);
-    let max = alone.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let range = RunSpread::new("sense → command p50 alone (µs)", alone.to_vec());
     let mut sorted = with.to_vec();
     sorted.sort_by(f64::total_cmp);
     let n = sorted.len();
@@ -104,7 +103,7 @@ fn within_noise(alone: &[f64], with: &[f64]) -> Option<bool> {
     } else {
         (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0
     };
-    Some((min..=max).contains(&median))
+    Some((range.min..=range.max).contains(&median))
 }
 
 #[cfg(test)]

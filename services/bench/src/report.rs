@@ -263,7 +263,6 @@ impl BenchReport {
             misses_vs_ipc: ratio(miss_rate, rate(ipc.deadline_misses, ipc.cycles)),
         };
         let within = |r: Option<f64>, limit: f64| r.map(|r| r <= limit);
-        let fmt_ratio = |r: Option<f64>| r.map_or("n/a".to_string(), |r| format!("{r:.2}x"));
         let mut targets = vec![
             Target {
                 name: "plant lateness p50 vs bare timer loop".into(),
@@ -348,12 +347,11 @@ impl BenchReport {
     /// Add the comparison with a service beside the loop, and its target: the loop's
     /// figures with the service stay within the noise of the runs without it.
     pub fn set_beside(&mut self, beside: crate::beside::Beside) {
-        let f = |x: Option<f64>| x.map_or("n/a".to_string(), |x| format!("{x:.2}x"));
         self.targets.push(Target {
             name: "sense→command p50 with the service vs alone".into(),
             value: format!(
                 "{} ({:.1} vs {:.1} µs)",
-                f(beside.p50_ratio),
+                fmt_ratio(beside.p50_ratio),
                 beside.with.round_trip.p50_us,
                 beside.alone.round_trip.p50_us
             ),
@@ -457,6 +455,11 @@ impl BenchReport {
         }
         out
     }
+}
+
+/// A ratio as `1.23x`, or `n/a`.
+pub(crate) fn fmt_ratio(ratio: Option<f64>) -> String {
+    ratio.map_or("n/a".to_string(), |r| format!("{r:.2}x"))
 }
 
 pub(crate) fn fmt_rate(rate: f64) -> String {

@@ -361,7 +361,6 @@ impl ActionRunner {
                     now: contact_lever(torque_z, -force.y, threshold),
                     slow: contact_lever(slow.torque[2], -slow.force[1], threshold),
                     slow_force: -slow.force[1],
-                    force: lever_force(-force.y, threshold),
                 };
                 twist = push_twist(
                     &p,
@@ -498,9 +497,6 @@ struct Levers {
     slow: f64,
     /// The low-passed resisting force the slow lever was taken with, N.
     slow_force: f64,
-    /// The resisting force the lever `now` was taken with, floored as [`contact_lever`]
-    /// floors it, N.
-    force: f64,
 }
 
 /// The twist of a push (or drag) in contact, `elapsed` s after it started. `levers` are the
@@ -535,7 +531,7 @@ fn push_twist(
                 // rests until the push has closed in again.
                 *aligning = levers.slow_force >= touch_force
                     && alignment_engaged(*aligning, levers.slow, p.align_deadband);
-                let gain = alignment_gain(p.align_gain, p.align_rate, levers.force);
+                let gain = alignment_gain(p.align_gain, p.align_rate, lever_force(resisting, loss));
                 twist.linear[0] = alignment(torque_z, gain, *aligning, p.align_speed_limit);
             }
             // While the tool slides across the object's face the push goes on slowly: fast,
